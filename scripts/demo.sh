@@ -1,0 +1,14 @@
+#!/usr/bin/env bash
+# The main job on the embedded default, end to end, after setting everything up.
+# Today: rebuild the object catalogue from its recipe, check it against the committed
+# manifest, and draw its contact sheet. Outputs go to outputs/ (ignored by git).
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+bash scripts/setup.sh
+gb=.venv/bin/grasp-bench
+mkdir -p outputs
+$gb objects build --out outputs/catalogue --check object_meshes
+$gb objects list --catalogue outputs/catalogue
+$gb objects sheet --catalogue outputs/catalogue --out outputs/catalogue_sheet.png
+echo "demo: contact sheet written to outputs/catalogue_sheet.png"
