@@ -1,0 +1,11 @@
+"""grasp_bench: reproducible datasets, baselines and scoring for 6-DoF grasping of familiar objects.
+
+The package is imported lazily: importing ``grasp_bench`` loads no heavy dependency, so the
+command line starts instantly. Each stage lives in its own module (see ``DESIGN.md``).
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__"]

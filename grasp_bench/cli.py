@@ -1,0 +1,199 @@
+"""The ``grasp-bench`` command line: a thin click layer that parses options, calls one library
+function, and prints a short summary (or JSON with ``--json``).
+
+Heavy modules are imported inside the commands, so ``grasp-bench --help`` starts instantly.
+Every GraspBenchError becomes one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+import click
+
+from . import __version__
+from .errors import GraspBenchError
+
+EXIT_USER_ERROR = 2
+
+
+class _Group(click.Group):
+    """A click group that turns GraspBenchError into one line and exit code 2."""
+
+    def invoke(self, ctx: click.Context) -> Any:
+        try:
+            return super().invoke(ctx)
+        except GraspBenchError as exc:
+            click.echo(f"error: {exc}", err=True)
+            ctx.exit(EXIT_USER_ERROR)
+        except KeyboardInterrupt:
+            click.echo("interrupted", err=True)
+            ctx.exit(130)
+
+
+@click.group(cls=_Group)
+@click.version_option(__version__, prog_name="grasp-bench")
+@click.option("-v", "--verbose", count=True, help="More log output (-v info, -vv debug).")
+def main(verbose: int) -> None:
+    """grasp_bench: datasets, baselines and scoring for 6-DoF grasping from point clouds."""
+    from .logs import configure
+
+    configure(verbose)
+
+
+def _emit_json(data: Any) -> None:
+    click.echo(json.dumps(data, indent=1))
+
+
+catalogue_option = click.option(
+    "--catalogue", "catalogue_dir", type=click.Path(file_okay=False, path_type=Path),
+    default=None, help="Catalogue folder (default: the committed object_meshes/).",
+)
+
+
+@main.group(cls=_Group)
+def objects() -> None:
+    """The object catalogue: list, picture, build from the recipe, import your own meshes."""
+
+
+@objects.command("list")
+@catalogue_option
+@click.option("--set", "sets", type=click.Choice(["catalogue", "novel", "imported", "all"]),
+              default="all", show_default=True, help="Which objects to list.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
+def objects_list(catalogue_dir: Path | None, sets: str, as_json: bool) -> None:
+    """List the objects: name, class, set, extents and mass."""
+    from .catalogue import SETS, Catalogue
+
+    cat = Catalogue.load(catalogue_dir)
+    rows = cat.select(SETS if sets == "all" else (sets,))
+    if as_json:
+        _emit_json([
+            {"name": e.name, "class": e.class_name, "class_id": e.class_id, "set": e.set,
+             "template": e.template, "extents": list(e.extents), "mass": e.mass,
+             "volume": e.volume, "sha256": e.sha256}
+            for e in rows
+        ])
+        return
+    click.echo(f"{'name':<22} {'class':<20} {'set':<10} {'extents (mm)':<20} {'mass (kg)':>9}")
+    for e in rows:
+        ext = "×".join(f"{1000 * x:.0f}" for x in e.extents)
+        click.echo(f"{e.name:<22} {e.class_name:<20} {e.set:<10} {ext:<20} {e.mass:>9.3f}")
+    click.echo(f"{len(rows)} objects")
+
+
+@objects.command("show")
+@click.argument("name")
+@catalogue_option
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="PNG file to write.")
+@click.option("--size", type=click.IntRange(32, 4096), default=512, show_default=True)
+def objects_show(name: str, catalogue_dir: Path | None, out: Path, size: int) -> None:
+    """Render one object to a PNG."""
+    from .catalogue import Catalogue
+    from .render import render_mesh, save_png
+
+    cat = Catalogue.load(catalogue_dir)
+    mesh = cat.mesh(cat.entry(name).name)
+    save_png(render_mesh(mesh.vertices, mesh.faces, size=(size, size)), out)
+    click.echo(f"wrote {out}")
+
+
+@objects.command("sheet")
+@catalogue_option
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="PNG file to write.")
+@click.option("--set", "sets", type=click.Choice(["catalogue", "novel", "imported", "all"]),
+              default="all", show_default=True)
+@click.option("--columns", type=click.IntRange(1, 64), default=12, show_default=True)
+def objects_sheet(catalogue_dir: Path | None, out: Path, sets: str, columns: int) -> None:
+    """Draw a contact sheet of the catalogue, grouped by class (novel objects last)."""
+    from .catalogue import SETS, Catalogue
+    from .classes import CLASSES
+    from .render import SheetItem, contact_sheet
+
+    cat = Catalogue.load(catalogue_dir)
+    rows = cat.select(SETS if sets == "all" else (sets,))
+
+    def group(e: Any) -> str:
+        return e.class_name if e.set == "catalogue" else e.set
+
+    order = {c: i for i, c in enumerate(CLASSES)}
+    rows = sorted(rows, key=lambda e: (e.set != "catalogue", order.get(group(e), 99), e.name))
+    items = []
+    for e in rows:
+        mesh = cat.mesh(e.name)
+        caption = "×".join(f"{1000 * x:.0f}" for x in e.extents) + " mm"
+        items.append(SheetItem(e.name, group(e), mesh.vertices, mesh.faces, caption))
+    contact_sheet(items, out, title=f"{cat.meta.get('name', 'catalogue')}: {len(items)} objects",
+                  columns=columns)
+    click.echo(f"wrote {out} ({len(items)} objects)")
+
+
+@objects.command("build")
+@click.option("--recipe", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Recipe TOML (default: object_meshes/recipe.toml).")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True)
+@click.option("--check", "check_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=None, help="Compare every sha256 with this catalogue's manifest.")
+def objects_build(recipe: Path | None, out: Path, workers: int, check_dir: Path | None) -> None:
+    """Build the catalogue from its recipe (the same bytes on every run and worker count)."""
+    import time
+
+    from .catalogue import Catalogue, build_catalogue, compare_manifests, default_catalogue_dir
+    from .catalogue import load_recipe
+
+    recipe = recipe or default_catalogue_dir() / "recipe.toml"
+    cfg = load_recipe(recipe)
+    t0 = time.perf_counter()
+    cat = build_catalogue(cfg, out, workers=workers, recipe_text=recipe.read_text())
+    dt = time.perf_counter() - t0
+    click.echo(f"built {len(cat)} objects into {out} in {dt:.1f} s")
+    if check_dir is not None:
+        problems = compare_manifests(cat, Catalogue.load(check_dir))
+        if problems:
+            for line in problems:
+                click.echo(f"mismatch: {line}", err=True)
+            raise GraspBenchError(
+                f"{len(problems)} object(s) differ from {check_dir}; the recipe or a geometry "
+                "library version changed (see constraints.txt)"
+            )
+        click.echo(f"all {len(cat)} sha256 values match {check_dir}")
+
+
+@objects.command("import")
+@click.argument("folder", type=click.Path(file_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--manifest", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Import manifest TOML (default: FOLDER/manifest.toml).")
+@click.option("--scale", type=float, default=1.0, show_default=True,
+              help="Multiply every mesh's coordinates (e.g. 0.001 for millimetres).")
+@click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
+def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
+                   as_json: bool) -> None:
+    """Import a folder of OBJ/STL/PLY/GLB meshes mapped to classes by a small manifest."""
+    from .catalogue import default_catalogue_dir, import_meshes, load_recipe
+
+    if not scale > 0:
+        raise GraspBenchError(f"--scale must be positive, found {scale}")
+    recipe = default_catalogue_dir() / "recipe.toml"
+    cfg = load_recipe(recipe) if recipe.exists() else None
+    report = import_meshes(folder, out, manifest=manifest, scale=scale, cfg=cfg)
+    if as_json:
+        _emit_json({"imported": [e.name for e in report.catalogue.entries],
+                    "failed": [{"file": f, "reason": r} for f, r in report.failures]})
+    else:
+        for file, reason in report.failures:
+            click.echo(f"skipped {file}: {reason}", err=True)
+        click.echo(f"imported {len(report.catalogue)} mesh(es) into {out}, "
+                   f"{len(report.failures)} refused")
+    if not report.catalogue.entries:
+        sys.exit(EXIT_USER_ERROR)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,201 @@
+"""pybullet simulation of catalogue objects on the table: spawning with true mass properties
+and convex-decomposition collision shapes, settling, and the drop test.
+
+One implementation serves every stage that needs physics (the scene, the labeller's
+verification and the scorer), so that what the labels promise is what the scorer checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .errors import MissingDependencyError
+from .transforms import (
+    from_xyzw,
+    matrix_to_quat,
+    pose_matrix,
+    quat_to_matrix,
+    random_quaternion,
+    to_xyzw,
+)
+
+if TYPE_CHECKING:
+    from .catalogue import Catalogue, ObjectEntry
+
+#: Simulation step (s): pybullet's default, at which its contact solver is tuned.
+TIME_STEP = 1.0 / 240.0
+
+#: An object is at rest when its centre moves slower than this (m/s) ...
+REST_LINEAR = 0.005
+#: ... and it turns slower than this (rad/s) ...
+REST_ANGULAR = 0.05
+#: ... for this long (s).
+REST_HOLD = 0.1
+
+#: Table friction coefficient; the contact uses the product rule of Bullet (object × table).
+TABLE_FRICTION = 1.0
+
+
+def _pybullet() -> Any:
+    try:
+        import pybullet
+    except ImportError:  # pragma: no cover - pybullet is a hard dependency
+        raise MissingDependencyError(
+            "pybullet is needed for physics: pip install pybullet"
+        ) from None
+    return pybullet
+
+
+class Simulator:
+    """A headless pybullet world (DIRECT mode) with gravity and a table plane at z = 0.
+
+    Use as a context manager; each instance owns its own physics client, so several can run
+    in one process (one per worker).
+    """
+
+    def __init__(self, time_step: float = TIME_STEP, gravity: float = -9.81):
+        self.p = _pybullet()
+        self.client = self.p.connect(self.p.DIRECT)
+        self.time_step = time_step
+        self.p.setPhysicsEngineParameter(fixedTimeStep=time_step, deterministicOverlappingPairs=1,
+                                         physicsClientId=self.client)
+        self.p.setGravity(0, 0, gravity, physicsClientId=self.client)
+        plane = self.p.createCollisionShape(self.p.GEOM_PLANE, physicsClientId=self.client)
+        self.table = self.p.createMultiBody(0, plane, physicsClientId=self.client)
+        self.p.changeDynamics(self.table, -1, lateralFriction=TABLE_FRICTION,
+                              physicsClientId=self.client)
+
+    def __enter__(self) -> Simulator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self.client is not None and self.p.isConnected(self.client):
+            self.p.disconnect(self.client)
+        self.client = None  # type: ignore[assignment]
+
+    def add_object(self, entry: ObjectEntry, collision_file: str | Path,
+                   position: np.ndarray, quaternion_wxyz: np.ndarray,
+                   inertia: tuple[np.ndarray, np.ndarray] | None = None) -> int:
+        """Spawn a catalogue object; return its body id.
+
+        ``position`` and ``quaternion_wxyz`` place the object frame (not the centre of mass)
+        in the world. The inertial frame sits at the entry's centre of mass; ``inertia`` is
+        (principal moments (3,) kg m^2, principal axes (3, 3) as columns) in the object frame,
+        computed from the true mesh when None is given.
+        """
+        p, c = self.p, self.client
+        col = p.createCollisionShape(p.GEOM_MESH, fileName=str(collision_file), physicsClientId=c)
+        if col < 0:
+            raise MissingDependencyError(f"{collision_file}: pybullet could not load it")
+        if inertia is None:
+            moments = np.full(3, entry.mass * float(np.mean(np.square(entry.extents))) / 12.0)
+            axes = np.eye(3)
+        else:
+            moments, axes = inertia
+        axes_quat = to_xyzw(matrix_to_quat(axes)).tolist()
+        body = p.createMultiBody(
+            baseMass=entry.mass,
+            baseCollisionShapeIndex=col,
+            basePosition=[float(x) for x in position],
+            baseOrientation=to_xyzw(quaternion_wxyz).tolist(),
+            baseInertialFramePosition=[float(x) for x in entry.center_mass],
+            baseInertialFrameOrientation=axes_quat,
+            physicsClientId=c,
+        )
+        p.changeDynamics(body, -1, lateralFriction=entry.friction,
+                         rollingFriction=entry.rolling_friction,
+                         spinningFriction=entry.spinning_friction,
+                         localInertiaDiagonal=[float(m) for m in moments],
+                         physicsClientId=c)
+        return int(body)
+
+    def step(self, n: int = 1) -> None:
+        for _ in range(n):
+            self.p.stepSimulation(physicsClientId=self.client)
+
+    def object_pose(self, body: int) -> np.ndarray:
+        """(4, 4) float64 transform of the body's object frame in the world."""
+        p, c = self.p, self.client
+        # getBasePositionAndOrientation reports the inertial frame; undo its offset.
+        pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+        world_com = pose_matrix(np.asarray(pos), from_xyzw(np.asarray(orn)))
+        info = p.getDynamicsInfo(body, -1, physicsClientId=c)
+        inertial = pose_matrix(np.asarray(info[3]), from_xyzw(np.asarray(info[4])))
+        return world_com @ np.linalg.inv(inertial)
+
+    def velocity(self, body: int) -> tuple[float, float]:
+        """(linear speed m/s, angular speed rad/s) of the body."""
+        lin, ang = self.p.getBaseVelocity(body, physicsClientId=self.client)
+        return float(np.linalg.norm(lin)), float(np.linalg.norm(ang))
+
+
+def mesh_inertia(mesh: Any, mass: float) -> tuple[np.ndarray, np.ndarray]:
+    """Principal moments (3,) kg m^2 and axes (3, 3, columns) of a solid mesh of ``mass``."""
+    tensor = np.asarray(mesh.moment_inertia, dtype=np.float64) * (mass / max(mesh.mass, 1e-30))
+    moments, axes = np.linalg.eigh(tensor)
+    if np.linalg.det(axes) < 0:
+        axes[:, 2] *= -1.0
+    return np.maximum(moments, 1e-9), axes
+
+
+@dataclass(frozen=True)
+class DropResult:
+    """Outcome of dropping one object onto the table."""
+
+    name: str
+    settled: bool
+    #: Simulated time (s) at which it came to rest for good; inf if it never did.
+    rest_time: float
+    #: Lowest z (metres) any vertex of the true mesh reached: negative means it sank in.
+    min_z: float
+    #: Final pose (4, 4) of the object frame.
+    final_pose: np.ndarray
+
+
+def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
+              duration: float = 2.0, height: float = 0.03) -> DropResult:
+    """Drop object ``name`` from a random orientation, its lowest point ``height`` metres above
+    the table, and simulate ``duration`` seconds.
+
+    Records when it came to rest (speeds below REST_LINEAR and REST_ANGULAR for REST_HOLD
+    seconds, and never moving again) and how deep any true-mesh vertex went below z = 0.
+    """
+    entry = catalogue.entry(name)
+    mesh = catalogue.mesh(name)
+    q = random_quaternion(rng)
+    rot = quat_to_matrix(q)
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    lowest = float((v @ rot.T)[:, 2].min())
+    position = np.array([0.0, 0.0, height - lowest])
+    hull_v = np.asarray(mesh.convex_hull.vertices, dtype=np.float64)
+    steps = round(duration / TIME_STEP)
+    hold = round(REST_HOLD / TIME_STEP)
+    with Simulator() as sim:
+        body = sim.add_object(entry, catalogue.collision_path(name), position, q,
+                              inertia=mesh_inertia(mesh, entry.mass))
+        min_z = np.inf
+        still = 0
+        rest_step = None
+        for i in range(steps):
+            sim.step()
+            pose = sim.object_pose(body)
+            min_z = min(min_z, float((hull_v @ pose[:3, :3].T + pose[:3, 3])[:, 2].min()))
+            lin, ang = sim.velocity(body)
+            if lin < REST_LINEAR and ang < REST_ANGULAR:
+                still += 1
+                if still == hold and rest_step is None:
+                    rest_step = i - hold + 1
+            else:
+                still = 0
+                rest_step = None
+        final = sim.object_pose(body)
+    settled = rest_step is not None
+    rest_time = (rest_step + 1) * TIME_STEP if rest_step is not None else float("inf")
+    return DropResult(name, settled, rest_time, float(min_z), final)
