@@ -488,7 +488,10 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
             "mesh giving file = \"...\" and class = \"...\" (see README)"
         )
     specs = read_import_manifest(manifest)
-    cfg = cfg or CatalogueConfig()
+    if cfg is None:
+        # Densities and friction of the published recipe, so imports weigh like its objects.
+        recipe = DEFAULT_CATALOGUE / "recipe.toml"
+        cfg = load_recipe(recipe) if recipe.exists() else CatalogueConfig()
     built: list[_Built] = []
     failures: list[tuple[str, str]] = []
     names: set[str] = set()

@@ -176,13 +176,11 @@ def objects_build(recipe: Path | None, out: Path, workers: int, check_dir: Path 
 def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
                    as_json: bool) -> None:
     """Import a folder of OBJ/STL/PLY/GLB meshes mapped to classes by a small manifest."""
-    from .catalogue import default_catalogue_dir, import_meshes, load_recipe
+    from .catalogue import import_meshes
 
     if not scale > 0:
         raise GraspBenchError(f"--scale must be positive, found {scale}")
-    recipe = default_catalogue_dir() / "recipe.toml"
-    cfg = load_recipe(recipe) if recipe.exists() else None
-    report = import_meshes(folder, out, manifest=manifest, scale=scale, cfg=cfg)
+    report = import_meshes(folder, out, manifest=manifest, scale=scale)
     if as_json:
         _emit_json({"imported": [e.name for e in report.catalogue.entries],
                     "failed": [{"file": f, "reason": r} for f, r in report.failures]})

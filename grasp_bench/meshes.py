@@ -112,12 +112,22 @@ def rest_pose(mesh: trimesh.Trimesh) -> np.ndarray:
     """The most probable stable resting pose of ``mesh`` on a plane, as a (4, 4) transform.
 
     Uses trimesh's quasi-static stable-pose analysis (the probability of landing on each face
-    of the convex hull when dropped from a random orientation).
+    of the convex hull when dropped from a random orientation), then turns the mesh about z so
+    that its footprint's minimum-area rectangle is axis-aligned, the long side along x.
     """
+    from trimesh.bounds import oriented_bounds_2D
+
     transforms, probs = mesh.compute_stable_poses(n_samples=1)
-    if len(transforms) == 0:
-        return np.eye(4)
-    return np.asarray(transforms[int(np.argmax(probs))])
+    rest = np.asarray(transforms[int(np.argmax(probs))]) if len(transforms) else np.eye(4)
+    hull = np.asarray(mesh.convex_hull.vertices, dtype=np.float64)
+    xy = (hull @ rest[:3, :3].T)[:, :2]
+    to_rect, size = oriented_bounds_2D(xy)
+    yaw = np.eye(4)
+    yaw[:2, :2] = to_rect[:2, :2]
+    if size[1] > size[0]:
+        # Quarter turn so that the long side of the rectangle lies along x.
+        yaw[:2, :2] = np.array([[0.0, -1.0], [1.0, 0.0]]) @ yaw[:2, :2]
+    return yaw @ rest
 
 
 def support_margin(mesh: trimesh.Trimesh, tol: float = SUPPORT_TOL) -> float:
@@ -162,7 +172,7 @@ class ConvexPieces:
 def convex_pieces(
     solid: manifold3d.Manifold,
     tolerance: float = 0.0015,
-    max_depth: int = 6,
+    max_depth: int = 8,
     min_volume: float = 1e-10,
 ) -> ConvexPieces:
     """Approximate convex decomposition by recursive splitting, for physics collision shapes.

@@ -26,8 +26,10 @@ from .transforms import (
 if TYPE_CHECKING:
     from .catalogue import Catalogue, ObjectEntry
 
-#: Simulation step (s): pybullet's default, at which its contact solver is tuned.
-TIME_STEP = 1.0 / 240.0
+#: Simulation step (s). Measured on a 10 x 6 x 4 cm box dropped from 3 cm (5 seeds): at
+#: pybullet's default 1/240 s the box sank up to 6.8 mm into the table on impact, at 1/480 s
+#: up to 2.5 mm, at 1/1000 s under 0.5 mm. Grasps hinge on millimetre contacts, so 1 ms.
+TIME_STEP = 1.0 / 1000.0
 
 #: An object is at rest when its centre moves slower than this (m/s) ...
 REST_LINEAR = 0.005
@@ -160,7 +162,8 @@ class DropResult:
 
 
 def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
-              duration: float = 2.0, height: float = 0.03) -> DropResult:
+              duration: float = 2.0, height: float = 0.03,
+              time_step: float = TIME_STEP) -> DropResult:
     """Drop object ``name`` from a random orientation, its lowest point ``height`` metres above
     the table, and simulate ``duration`` seconds.
 
@@ -175,9 +178,9 @@ def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
     lowest = float((v @ rot.T)[:, 2].min())
     position = np.array([0.0, 0.0, height - lowest])
     hull_v = np.asarray(mesh.convex_hull.vertices, dtype=np.float64)
-    steps = round(duration / TIME_STEP)
-    hold = round(REST_HOLD / TIME_STEP)
-    with Simulator() as sim:
+    steps = round(duration / time_step)
+    hold = round(REST_HOLD / time_step)
+    with Simulator(time_step) as sim:
         body = sim.add_object(entry, catalogue.collision_path(name), position, q,
                               inertia=mesh_inertia(mesh, entry.mass))
         min_z = np.inf
@@ -197,5 +200,5 @@ def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
                 rest_step = None
         final = sim.object_pose(body)
     settled = rest_step is not None
-    rest_time = (rest_step + 1) * TIME_STEP if rest_step is not None else float("inf")
+    rest_time = (rest_step + 1) * time_step if rest_step is not None else float("inf")
     return DropResult(name, settled, rest_time, float(min_z), final)

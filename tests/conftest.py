@@ -1,0 +1,30 @@
+"""Shared fixtures: tiny synthetic meshes, and the committed catalogue."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("GRASP_BENCH_NO_PROGRESS", "1")
+
+
+@pytest.fixture(scope="session")
+def catalogue():
+    from grasp_bench.catalogue import Catalogue
+
+    return Catalogue.load()
+
+
+@pytest.fixture()
+def mug_solid():
+    """A mug-like manifold: an open cup with a square handle loop (metres)."""
+    import manifold3d as m3
+
+    profile = np.array([(0, 0), (0.04, 0), (0.042, 0.1), (0.037, 0.1), (0.035, 0.006),
+                        (0, 0.006)])
+    cup = m3.Manifold.revolve(m3.CrossSection([profile]), circular_segments=32)
+    outer = m3.Manifold.cube((0.04, 0.008, 0.06), True).translate((0.055, 0, 0.05))
+    hole = m3.Manifold.cube((0.03, 0.02, 0.04), True).translate((0.05, 0, 0.05))
+    return cup + (outer - hole)

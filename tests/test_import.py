@@ -1,0 +1,102 @@
+"""Importing a lab's own meshes: good ones in, each broken one reported in one line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+from click.testing import CliRunner
+
+from grasp_bench import meshes
+from grasp_bench.catalogue import Catalogue, import_meshes
+from grasp_bench.cli import main
+from grasp_bench.errors import ConfigError
+
+
+@pytest.fixture()
+def mixed_folder(tmp_path):
+    """Two good meshes (one in millimetres, one as an unwelded STL) and four broken files."""
+    folder = tmp_path / "scans"
+    folder.mkdir()
+    box = trimesh.creation.box((0.12, 0.08, 0.05))
+    box.apply_transform(trimesh.transformations.rotation_matrix(0.7, (1, 1, 0)))
+    box.export(folder / "box.stl")
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=35.0)  # millimetres
+    ball.export(folder / "ball.ply")
+    (folder / "empty.obj").write_bytes(b"")
+    nan = trimesh.creation.box((0.1, 0.1, 0.1))
+    lines = [f"v {x} {y} {z}" for x, y, z in nan.vertices]
+    lines[3] = "v nan 0.05 0.05"
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in nan.faces]
+    (folder / "nan.obj").write_text("\n".join(lines) + "\n")
+    # A closed tetrahedron whose four corners lie in one plane: watertight, no volume.
+    flat = trimesh.Trimesh([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0]],
+                           [[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]], process=False)
+    flat.export(folder / "flat.obj")
+    shell = trimesh.creation.icosphere(subdivisions=2, radius=0.05)
+    shell.update_faces(shell.triangles_center[:, 2] > 0)  # a hemisphere: one big open rim
+    shell.export(folder / "shell.obj")
+    rows = [("box.stl", "box", ""), ("ball.ply", "ball", "scale = 0.001"),
+            ("empty.obj", "box", ""), ("nan.obj", "box", ""), ("flat.obj", "box", ""),
+            ("shell.obj", "bowl", "")]
+    toml = "".join(f'[[objects]]\nfile = "{f}"\nclass = "{c}"\n{extra}\n' for f, c, extra in rows)
+    (folder / "manifest.toml").write_text(toml)
+    return folder
+
+
+def test_import_keeps_good_meshes_and_reports_broken(mixed_folder, tmp_path):
+    report = import_meshes(mixed_folder, tmp_path / "out")
+    names = [e.name for e in report.catalogue.entries]
+    assert names == ["box", "ball"]
+    reasons = dict(report.failures)
+    assert set(reasons) == {"empty.obj", "nan.obj", "flat.obj", "shell.obj"}
+    assert "empty file" in reasons["empty.obj"]
+    assert "NaN" in reasons["nan.obj"]
+    assert "zero volume" in reasons["flat.obj"]
+    assert "open" in reasons["shell.obj"]
+    for reason in reasons.values():
+        assert "\n" not in reason
+
+    cat = Catalogue.load(tmp_path / "out")
+    assert cat.verify() == []
+    ball = cat.mesh("ball")
+    assert ball.extents == pytest.approx([0.07, 0.07, 0.07], rel=0.02)  # mm became metres
+    box = cat.mesh("box")
+    # The tilted box was put down on its largest face, centred, on z = 0.
+    assert sorted(box.extents) == pytest.approx([0.05, 0.08, 0.12], abs=1e-4)
+    assert box.extents[2] == pytest.approx(0.05, abs=1e-4)
+    assert box.bounds[0, 2] == 0.0
+    assert np.allclose(box.center_mass[:2], 0, atol=1e-5)
+    assert meshes.support_margin(box) > 0.02
+    assert cat.entry("box").mass == pytest.approx(0.12 * 0.08 * 0.05 * 300.0, rel=1e-3)
+
+
+def test_import_cli_one_line_per_broken_file(mixed_folder, tmp_path):
+    result = CliRunner().invoke(main, ["objects", "import", str(mixed_folder),
+                                       "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    skipped = [line for line in result.stderr.splitlines() if line.startswith("skipped ")]
+    assert len(skipped) == 4
+    assert "Traceback" not in result.output
+    assert "imported 2 mesh(es)" in result.stdout
+    listing = CliRunner().invoke(main, ["objects", "list", "--catalogue",
+                                        str(tmp_path / "out"), "--json"])
+    assert [r["name"] for r in json.loads(listing.stdout)] == ["box", "ball"]
+
+
+def test_import_without_manifest_is_a_clear_error(tmp_path):
+    (tmp_path / "a.stl").write_bytes(b"")
+    with pytest.raises(ConfigError, match="missing import manifest"):
+        import_meshes(tmp_path, tmp_path / "out")
+    result = CliRunner().invoke(main, ["objects", "import", str(tmp_path), "--out",
+                                       str(tmp_path / "o")])
+    assert result.exit_code == 2
+    assert result.stderr.startswith("error: ") and len(result.stderr.splitlines()) == 1
+
+
+def test_import_manifest_with_unknown_class(tmp_path):
+    (tmp_path / "manifest.toml").write_text('[[objects]]\nfile = "a.stl"\nclass = "spoon"\n')
+    with pytest.raises(ConfigError, match="unknown class 'spoon'; valid classes are: bowl"):
+        import_meshes(tmp_path, tmp_path / "out")
