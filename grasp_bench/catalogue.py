@@ -73,9 +73,11 @@ class CatalogueConfig:
     #: objects on a table have, so lying cans and balls come to rest.
     rolling_friction: float = 0.0003
     spinning_friction: float = 0.001
-    #: Convex decomposition: mean excess depth a hull may add (metres) and the cut depth.
-    collision_tolerance: float = 0.0015
-    collision_max_depth: int = 8
+    #: Convex decomposition (meshes.convex_pieces): the volume a hull may add to its part, as a
+    #: fraction and in cubic metres, and the most pieces per object.
+    collision_rel_tolerance: float = 0.2
+    collision_abs_tolerance: float = 2e-7
+    collision_max_pieces: int = 96
     licence: str = "CC0-1.0"
     objects: tuple[TemplateCount, ...] = ()
 
@@ -300,7 +302,8 @@ def _finish(mesh: trimesh.Trimesh, *, name: str, class_name: str, set_name: str,
     mesh = meshes.canonicalise(mesh)
     meshes.validate(mesh)
     solid = meshes.trimesh_to_manifold(mesh)
-    pieces = meshes.convex_pieces(solid, cfg.collision_tolerance, cfg.collision_max_depth)
+    pieces = meshes.convex_pieces(solid, cfg.collision_rel_tolerance,
+                                  cfg.collision_abs_tolerance, cfg.collision_max_pieces)
     data = meshes.mesh_bytes(mesh)
     text = meshes.collision_obj_text(pieces)
     # Mass properties from the float32 vertices actually written, so a reader recomputes them.
@@ -384,6 +387,13 @@ def _write_catalogue(out: Path, built: Sequence[_Built], cfg: CatalogueConfig | 
     for b in built:
         write_atomic(out / "meshes" / f"{b.entry.name}.ply", b.mesh_bytes)
         write_atomic(out / "collision" / f"{b.entry.name}.obj", b.collision_text)
+    # Files of objects an earlier build made and this one does not are stale: remove them, so
+    # the folder holds exactly what its manifest lists.
+    keep = {b.entry.name for b in built}
+    for sub, ext in (("meshes", ".ply"), ("collision", ".obj")):
+        for path in sorted((out / sub).glob(f"*{ext}")):
+            if path.stem not in keep:
+                path.unlink()
     meta: dict[str, Any] = {
         "format": MANIFEST_FORMAT,
         "format_version": MANIFEST_VERSION,

@@ -171,31 +171,63 @@ class ConvexPieces:
 
 def convex_pieces(
     solid: manifold3d.Manifold,
-    tolerance: float = 0.0015,
-    max_depth: int = 8,
+    rel_tolerance: float = 0.2,
+    abs_tolerance: float = 2e-7,
+    max_pieces: int = 96,
     min_volume: float = 1e-10,
 ) -> ConvexPieces:
-    """Approximate convex decomposition by recursive splitting, for physics collision shapes.
+    """Approximate convex decomposition by recursive cutting, for physics collision shapes.
 
-    A piece is kept as its convex hull once the hull adds a mean depth of at most
-    ``tolerance`` metres over its surface (excess volume / half the hull's area); otherwise it
-    is cut in two by the axis-aligned plane, through its bounding-box centre, that leaves the
-    smaller total hull volume, and each connected part is treated alike, ``max_depth`` times at
-    most. Concave shapes (mugs, bowls, forks) thus keep their openings, where a single hull
-    would fill them; convex ones stay one piece. Deterministic: no randomness, only manifold3d
-    booleans.
+    A part is kept as its convex hull once the hull adds at most ``rel_tolerance`` of the
+    part's volume, or at most ``abs_tolerance`` cubic metres. Otherwise the part whose hull
+    adds the most volume is cut next, by an axis-aligned plane (three axes, seven positions
+    each) that leaves the smallest total hull volume; where no cut helps much at once (a ring:
+    each half of a ring still has a hull as big as half the disc), the cut goes through the
+    middle of the longest side. Each connected part of a cut is treated alike, until every
+    part fits or ``max_pieces`` is reached. Concave shapes (mugs, bowls, forks) thus keep their
+    openings, where a single hull would fill them; convex ones stay one piece. Deterministic:
+    no randomness, only manifold3d booleans in a fixed order.
 
     Parameters
     ----------
     solid : the closed solid, metres.
-    tolerance : mean excess depth (metres) a hull may add to its piece.
-    max_depth : the most times a piece is cut (at most ``2**max_depth`` pieces per part).
+    rel_tolerance : volume a hull may add, as a fraction of its part's volume.
+    abs_tolerance : volume a hull may add in any case (cubic metres).
+    max_pieces : the most pieces to make.
     min_volume : parts smaller than this (cubic metres) are dropped as slivers.
     """
-    out: list[manifold3d.Manifold] = []
-    _split_into_hulls(solid, tolerance, max_depth, min_volume, out)
+    import heapq
+
+    counter = 0
+    heap: list[tuple[float, int, manifold3d.Manifold, manifold3d.Manifold]] = []
+    done: list[tuple[int, manifold3d.Manifold]] = []
+
+    def push(part: manifold3d.Manifold) -> None:
+        nonlocal counter
+        hull = part.hull()
+        excess = hull.volume() - part.volume()
+        if excess <= max(rel_tolerance * part.volume(), abs_tolerance):
+            done.append((counter, hull))
+        else:
+            heapq.heappush(heap, (-excess, counter, part, hull))
+        counter += 1
+
+    push(solid)
+    while heap and len(heap) + len(done) < max_pieces:
+        _, order, part, hull = heapq.heappop(heap)
+        halves = _best_cut(part)
+        if halves is None:
+            done.append((order, hull))
+            continue
+        for half in halves:
+            for comp in half.decompose():
+                if comp.volume() >= min_volume:
+                    push(comp)
+    done.extend((order, hull) for _, order, _, hull in heap)
+    done.sort(key=lambda item: item[0])
+    hulls = [h for _, h in done]
     pieces = []
-    for h in out:
+    for h in hulls:
         mesh = h.to_mesh()
         pieces.append(
             (
@@ -203,49 +235,45 @@ def convex_pieces(
                 np.asarray(mesh.tri_verts, dtype=np.int64),
             )
         )
-    total = sum(h.volume() for h in out)
+    total = sum(h.volume() for h in hulls)
     return ConvexPieces(tuple(pieces), float(total / max(solid.volume(), 1e-30)))
 
 
-#: Where a piece may be cut, as fractions of its extent along each axis.
-_SPLIT_FRACTIONS = (0.5, 0.25, 0.75, 0.125, 0.375, 0.625, 0.875)
+#: Where a part may be cut, as fractions of its extent along each axis.
+_CUT_FRACTIONS = (0.5, 0.25, 0.75, 0.125, 0.375, 0.625, 0.875)
+
+#: A cut must save this fraction of the part's hull excess to beat the middle cut.
+_CUT_GAIN = 0.05
 
 
-def _split_into_hulls(
-    part: manifold3d.Manifold,
-    tolerance: float,
-    depth: int,
-    min_volume: float,
-    out: list[manifold3d.Manifold],
-) -> None:
-    hull = part.hull()
-    excess = hull.volume() - part.volume()
-    if depth <= 0 or excess <= tolerance * 0.5 * hull.surface_area():
-        out.append(hull)
-        return
+def _best_cut(part: manifold3d.Manifold) -> tuple[manifold3d.Manifold, ...] | None:
+    """The two halves of the best axis-aligned cut of ``part`` (see convex_pieces)."""
     box = np.asarray(part.bounding_box(), dtype=np.float64)
     lo, hi = box[:3], box[3:]
-    best = None
-    for axis in np.argsort(lo - hi, kind="stable"):  # longest axis first breaks ties
+    longest = int(np.argmax(hi - lo))
+    hull_volume = part.hull().volume()
+    excess = hull_volume - part.volume()
+    middle = best = None
+    for axis in range(3):
         if hi[axis] - lo[axis] < 1e-4:
             continue
         normal = [0.0, 0.0, 0.0]
-        normal[int(axis)] = 1.0
-        for frac in _SPLIT_FRACTIONS:
-            offset = lo[axis] + frac * (hi[axis] - lo[axis])
-            halves = part.split_by_plane(normal, offset)
-            cost = sum(h.hull().volume() for h in halves if not h.is_empty())
+        normal[axis] = 1.0
+        for frac in _CUT_FRACTIONS:
+            cut = part.split_by_plane(normal, lo[axis] + frac * (hi[axis] - lo[axis]))
+            halves = tuple(h for h in cut if not h.is_empty())
+            if len(halves) < 2:
+                continue
+            cost = sum(h.hull().volume() for h in halves)
+            if axis == longest and frac == 0.5:
+                middle = (cost, halves)
             if best is None or cost < best[0] - 1e-15:
                 best = (cost, halves)
     if best is None:
-        out.append(hull)
-        return
-    for half in best[1]:
-        if half.is_empty():
-            continue
-        for comp in half.decompose():
-            if comp.volume() >= min_volume:
-                _split_into_hulls(comp, tolerance, depth - 1, min_volume, out)
+        return None
+    if middle is not None and hull_volume - best[0] < _CUT_GAIN * excess:
+        return middle[1]
+    return best[1]
 
 
 def quantise(vertices: np.ndarray, quantum: float = QUANTUM) -> np.ndarray:

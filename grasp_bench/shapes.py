@@ -627,7 +627,7 @@ TEMPLATES: dict[str, Template] = {
            {"diameter": (0.025, 0.05), "length": (0.15, 0.25)},
            _tube, "marker or rolling tube with chamfered ends, lying along x"),
         _T("rolling_pin", "horizontal_cylinder", False,
-           {"diameter": (0.045, 0.06), "length": (0.20, 0.30), "handle_length": (0.06, 0.09)},
+           {"diameter": (0.045, 0.06), "length": (0.18, 0.24), "handle_length": (0.05, 0.07)},
            _rolling_pin, "rolling pin with two thin handles on its axis, lying along x"),
         # box
         _T("cuboid", "box", False,
