@@ -69,10 +69,11 @@ class CatalogueConfig:
     template_densities: Mapping[str, float] = field(default_factory=dict)
     #: Coulomb friction coefficient of every object (DESIGN: at most 0.6 unless measured).
     friction: float = 0.5
-    #: pybullet rolling and spinning friction (metres): a little rolling resistance, as real
-    #: objects on a table have, so lying cans and balls come to rest.
-    rolling_friction: float = 0.0003
-    spinning_friction: float = 0.001
+    #: pybullet rolling and spinning friction (metres: resisting torque per newton of normal
+    #: force), the rolling resistance a table gives real objects (recipe.toml says what was
+    #: measured to choose them).
+    rolling_friction: float = 0.002
+    spinning_friction: float = 0.002
     #: Convex decomposition (meshes.convex_pieces): the volume a hull may add to its part, as a
     #: fraction and in cubic metres, and the most pieces per object.
     collision_rel_tolerance: float = 0.2

@@ -144,8 +144,13 @@ def objects_build(recipe: Path | None, out: Path, workers: int, check_dir: Path 
     """Build the catalogue from its recipe (the same bytes on every run and worker count)."""
     import time
 
-    from .catalogue import Catalogue, build_catalogue, compare_manifests, default_catalogue_dir
-    from .catalogue import load_recipe
+    from .catalogue import (
+        Catalogue,
+        build_catalogue,
+        compare_manifests,
+        default_catalogue_dir,
+        load_recipe,
+    )
 
     recipe = recipe or default_catalogue_dir() / "recipe.toml"
     cfg = load_recipe(recipe)

@@ -127,7 +127,8 @@ def to_dict(cfg: Any) -> dict[str, Any]:
 
 def canonical_json(cfg: Any) -> str:
     """Canonical JSON of a config: sorted keys, no whitespace, floats in shortest repr."""
-    data = dataclasses.asdict(cfg) if dataclasses.is_dataclass(cfg) else cfg
+    is_instance = dataclasses.is_dataclass(cfg) and not isinstance(cfg, type)
+    data = dataclasses.asdict(cfg) if is_instance else cfg
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 

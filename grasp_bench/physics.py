@@ -38,6 +38,15 @@ REST_ANGULAR = 0.05
 #: ... for this long (s).
 REST_HOLD = 0.1
 
+#: Collision margin of every object (m). Bullet's default for convex meshes kept resting
+#: objects 1.0 mm above the table and let a lying knife jitter (0.19 rad/s) for good; at
+#: 0.2 mm they rest 0.2 mm above it, still.
+COLLISION_MARGIN = 0.0002
+
+#: Fraction of a contact's penetration the solver removes each step. Bullet's default 0.2 let
+#: a flat box dropped 3 cm sink 2.5 mm into the table on impact; 0.8 keeps it under 0.5 mm.
+CONTACT_ERP = 0.8
+
 #: Table friction coefficient; the contact uses the product rule of Bullet (object × table).
 TABLE_FRICTION = 1.0
 
@@ -64,7 +73,7 @@ class Simulator:
         self.client = self.p.connect(self.p.DIRECT)
         self.time_step = time_step
         self.p.setPhysicsEngineParameter(fixedTimeStep=time_step, deterministicOverlappingPairs=1,
-                                         physicsClientId=self.client)
+                                         contactERP=CONTACT_ERP, physicsClientId=self.client)
         self.p.setGravity(0, 0, gravity, physicsClientId=self.client)
         plane = self.p.createCollisionShape(self.p.GEOM_PLANE, physicsClientId=self.client)
         self.table = self.p.createMultiBody(0, plane, physicsClientId=self.client)
@@ -78,9 +87,9 @@ class Simulator:
         self.close()
 
     def close(self) -> None:
-        if self.client is not None and self.p.isConnected(self.client):
+        if self.client >= 0 and self.p.isConnected(self.client):
             self.p.disconnect(self.client)
-        self.client = None  # type: ignore[assignment]
+        self.client = -1
 
     def add_object(self, entry: ObjectEntry, collision_file: str | Path,
                    position: np.ndarray, quaternion_wxyz: np.ndarray,
@@ -115,6 +124,7 @@ class Simulator:
                          rollingFriction=entry.rolling_friction,
                          spinningFriction=entry.spinning_friction,
                          localInertiaDiagonal=[float(m) for m in moments],
+                         collisionMargin=COLLISION_MARGIN,
                          physicsClientId=c)
         return int(body)
 

@@ -6,10 +6,18 @@ import os
 import pathlib
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from .errors import BadMeshError, GraspBenchError
+
+
+def _open3d() -> Any:
+    """open3d, typed as Any: its bundled stubs are partial (Tensor, RaycastingScene)."""
+    import importlib
+
+    return importlib.import_module("open3d")
 
 __all__ = ["SheetItem", "contact_sheet", "render_mesh", "save_png"]
 
@@ -114,7 +122,7 @@ def render_mesh(
     BadMeshError
         No faces, non-finite vertices, malformed arrays or a zero-size mesh.
     """
-    import open3d as o3d  # heavy; imported only when something is drawn
+    o3d = _open3d()  # heavy; imported only when something is drawn
     v, f = _check_mesh(vertices, faces)
     width, height = int(size[0]), int(size[1])
     if width < 1 or height < 1:
@@ -208,7 +216,7 @@ def _unit(v: np.ndarray) -> np.ndarray:
 class _View:
     """What shading a ray needs; all vectors in the object-centred world frame, metres."""
 
-    scene: object  # open3d.t.geometry.RaycastingScene
+    scene: Any  # open3d.t.geometry.RaycastingScene
     eye: np.ndarray  # (3,) float32, camera centre
     key: np.ndarray  # (3,) float32, unit direction towards the key light
     fill: np.ndarray  # (3,) float32, unit direction towards the fill light
@@ -234,7 +242,7 @@ def _shade(view: _View, dirs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     on_mesh : numpy.ndarray, shape (k,), bool
         Whether the ray hit the mesh (to be tinted with the object colour).
     """
-    import open3d as o3d
+    o3d = _open3d()
 
     rays = np.empty((len(dirs), 6), dtype=np.float32)
     rays[:, :3] = view.eye
@@ -508,7 +516,7 @@ def contact_sheet(
             canvas[y0 + thumb_px - 1, x0 : x0 + thumb_px] = frame
             canvas[y0 : y0 + thumb_px, x0] = frame
             canvas[y0 : y0 + thumb_px, x0 + thumb_px - 1] = frame
-            ty = y0 + thumb_px + 3
+            ty: float = y0 + thumb_px + 3
             texts.append((x0, ty, item.name, name_pt, "normal", "#111111"))
             if item.caption:
                 cy = ty + 1.35 * px * name_pt

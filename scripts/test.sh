@@ -6,4 +6,5 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 bash scripts/setup.sh
 .venv/bin/ruff check grasp_bench tests benchmarks
+.venv/bin/mypy
 .venv/bin/python -m pytest "$@"

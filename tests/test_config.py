@@ -32,7 +32,7 @@ def test_from_dict_converts_nested_and_tuples():
 
 
 def test_unknown_key_lists_valid_keys():
-    with pytest.raises(ConfigError, match="unknown key.*nme.*valid keys are: name, inner"):
+    with pytest.raises(ConfigError, match=r"unknown key.*nme.*valid keys are: name, inner"):
         from_dict(Outer, {"nme": "y"})
 
 
