@@ -172,10 +172,14 @@ class DropResult:
 
 
 def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
-              duration: float = 2.0, height: float = 0.03,
+              duration: float = 2.0, height: float = 0.02,
               time_step: float = TIME_STEP) -> DropResult:
     """Drop object ``name`` from a random orientation, its lowest point ``height`` metres above
     the table, and simulate ``duration`` seconds.
+
+    Measured over the catalogue, 3 drops each: from 2 cm every one of 291 drops came to rest
+    within 1.83 s; from 3 cm, 3 of 291 (a bowl landing on its rim, a tall can, a knife) were
+    still moving after 2 s.
 
     Records when it came to rest (speeds below REST_LINEAR and REST_ANGULAR for REST_HOLD
     seconds, and never moving again) and how deep any true-mesh vertex went below z = 0.

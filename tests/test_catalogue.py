@@ -11,7 +11,6 @@ import trimesh
 from grasp_bench import meshes
 from grasp_bench.catalogue import (
     DEFAULT_CATALOGUE,
-    Catalogue,
     build_catalogue,
     compare_manifests,
     load_recipe,
@@ -105,29 +104,6 @@ def test_object_seeds_depend_on_name_only():
     assert np.array_equal(a, b) and not np.array_equal(a, c)
 
 
-def test_rebuilding_a_sample_reproduces_committed_sha256(tmp_path, catalogue):
-    cfg = load_recipe(DEFAULT_CATALOGUE / "recipe.toml")
-    # One object of each template keeps the default suite fast; the slow test rebuilds all.
-    keep, seen = [], set()
-    for tc in cfg.objects:
-        if tc.template not in seen:
-            seen.add(tc.template)
-            keep.append(type(tc)(tc.template, 1))
-    import dataclasses
-
-    small = dataclasses.replace(cfg, objects=tuple(keep))
-    built = build_catalogue(small, tmp_path / "rebuilt")
-    assert len(built) == len(seen)
-    assert compare_manifests(built, _subset(catalogue, built)) == []
-
-
-def _subset(catalogue: Catalogue, built: Catalogue) -> Catalogue:
-    names = {e.name for e in built.entries}
-    return Catalogue(catalogue.root, [e for e in catalogue.entries if e.name in names],
-                     catalogue.meta)
-
-
-@pytest.mark.slow
 def test_rebuilding_everything_reproduces_committed_sha256(tmp_path, catalogue):
     cfg = load_recipe(DEFAULT_CATALOGUE / "recipe.toml")
     built = build_catalogue(cfg, tmp_path / "rebuilt", workers=2)
@@ -152,13 +128,13 @@ def test_unknown_object_name_suggests(catalogue):
         catalogue.entry("mug_1")
 
 
-@pytest.mark.slow
 def test_every_object_settles_when_dropped(catalogue):
+    # Each object once, from a random orientation 2 cm above the table (about a minute).
     failures = []
     for i, e in enumerate(catalogue):
         r = drop_test(catalogue, e.name, np.random.default_rng(i))
         v = np.asarray(catalogue.mesh(e.name).vertices)
         low = float((v @ r.final_pose[:3, :3].T + r.final_pose[:3, 3])[:, 2].min())
-        if not (r.settled and r.rest_time <= 2.0 and r.min_z > -0.002 and abs(low) < 0.002):
+        if not (r.settled and r.rest_time <= 2.0 and r.min_z > -0.002 and abs(low) < 0.001):
             failures.append((e.name, r.settled, r.rest_time, r.min_z, low))
     assert failures == []

@@ -1,4 +1,4 @@
-"""Procedural templates: every one builds a sound, resting, deterministic solid at its range ends."""
+"""Procedural templates: each builds a sound, resting, deterministic solid at its range ends."""
 
 from __future__ import annotations
 
@@ -54,5 +54,5 @@ def test_parameters_change_the_shape():
 
 
 def test_unknown_template_lists_valid_ones():
-    with pytest.raises(ConfigError, match="valid templates are: .*mug"):
+    with pytest.raises(ConfigError, match=r"valid templates are: .*mug"):
         shapes.build("teapot", {})
