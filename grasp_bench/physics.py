@@ -171,31 +171,27 @@ class DropResult:
     final_pose: np.ndarray
 
 
-def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
-              duration: float = 2.0, height: float = 0.02,
-              time_step: float = TIME_STEP) -> DropResult:
-    """Drop object ``name`` from a random orientation, its lowest point ``height`` metres above
-    the table, and simulate ``duration`` seconds.
-
-    Measured over the catalogue, 3 drops each: from 2 cm every one of 291 drops came to rest
-    within 1.83 s; from 3 cm, 3 of 291 (a bowl landing on its rim, a tall can, a knife) were
-    still moving after 2 s.
+def drop_object(catalogue: Catalogue, name: str, xy: np.ndarray, quaternion: np.ndarray, *,
+                height: float = 0.02, duration: float = 2.0, stop_at_rest: bool = False,
+                time_step: float = TIME_STEP) -> DropResult:
+    """Drop object ``name`` in orientation ``quaternion`` (w, x, y, z) above the table point
+    ``xy`` (metres, world frame), its lowest point ``height`` metres above the table, and
+    simulate up to ``duration`` seconds.
 
     Records when it came to rest (speeds below REST_LINEAR and REST_ANGULAR for REST_HOLD
-    seconds, and never moving again) and how deep any true-mesh vertex went below z = 0.
+    seconds, and never moving again) and how deep any true-mesh vertex went below z = 0. With
+    ``stop_at_rest`` the simulation ends as soon as the object is at rest (for scenes).
     """
     entry = catalogue.entry(name)
     mesh = catalogue.mesh(name)
-    q = random_quaternion(rng)
-    rot = quat_to_matrix(q)
-    v = np.asarray(mesh.vertices, dtype=np.float64)
-    lowest = float((v @ rot.T)[:, 2].min())
-    position = np.array([0.0, 0.0, height - lowest])
+    rot = quat_to_matrix(quaternion)
     hull_v = np.asarray(mesh.convex_hull.vertices, dtype=np.float64)
+    lowest = float((hull_v @ rot.T)[:, 2].min())
+    position = np.array([float(xy[0]), float(xy[1]), height - lowest])
     steps = round(duration / time_step)
     hold = round(REST_HOLD / time_step)
     with Simulator(time_step) as sim:
-        body = sim.add_object(entry, catalogue.collision_path(name), position, q,
+        body = sim.add_object(entry, catalogue.collision_path(name), position, quaternion,
                               inertia=mesh_inertia(mesh, entry.mass))
         min_z = np.inf
         still = 0
@@ -209,6 +205,8 @@ def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
                 still += 1
                 if still == hold and rest_step is None:
                     rest_step = i - hold + 1
+                    if stop_at_rest:
+                        break
             else:
                 still = 0
                 rest_step = None
@@ -216,3 +214,16 @@ def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
     settled = rest_step is not None
     rest_time = (rest_step + 1) * time_step if rest_step is not None else float("inf")
     return DropResult(name, settled, rest_time, float(min_z), final)
+
+
+def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
+              duration: float = 2.0, height: float = 0.02,
+              time_step: float = TIME_STEP) -> DropResult:
+    """Drop object ``name`` from a random orientation above the origin (see drop_object).
+
+    Measured over the catalogue, 3 drops each: from 2 cm every one of 291 drops came to rest
+    within 1.83 s; from 3 cm, 3 of 291 (a bowl landing on its rim, a tall can, a knife) were
+    still moving after 2 s.
+    """
+    return drop_object(catalogue, name, np.zeros(2), random_quaternion(rng), height=height,
+                       duration=duration, time_step=time_step)
