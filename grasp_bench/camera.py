@@ -100,53 +100,99 @@ def _o3d() -> Any:
     return importlib.import_module("open3d")
 
 
-def _rays(cfg: CameraConfig, pose: np.ndarray, du: np.ndarray | None = None,
-          dv: np.ndarray | None = None) -> np.ndarray:
-    """(h*w, 6) float32 rays: origin and direction with unit optical-axis component, so the
-    ray parameter at a hit is the z-depth. ``du``, ``dv`` displace the pixel centres."""
-    v, u = np.mgrid[0 : cfg.height, 0 : cfg.width].astype(np.float64)
+def _pixel_rays(cfg: CameraConfig, du: np.ndarray | None, dv: np.ndarray | None) -> np.ndarray:
+    """(h, w, 3) float32 ray directions in the optical frame with unit z, so the ray
+    parameter at a hit is the z-depth. ``du``, ``dv`` (h, w) displace the pixel centres."""
+    v, u = np.mgrid[0 : cfg.height, 0 : cfg.width].astype(np.float32)
     if du is not None and dv is not None:
-        u = u + du
-        v = v + dv
-    x = (u.ravel() - cfg.cx) / cfg.fx
-    y = (v.ravel() - cfg.cy) / cfg.fy
-    d_cam = np.stack([x, y, np.ones_like(x)], axis=1)
-    rays = np.empty((d_cam.shape[0], 6), dtype=np.float32)
-    rays[:, :3] = pose[:3, 3]
-    rays[:, 3:] = d_cam @ pose[:3, :3].T
-    return rays
+        u += du
+        v += dv
+    d = np.empty((cfg.height, cfg.width, 3), dtype=np.float32)
+    d[..., 0] = (u - np.float32(cfg.cx)) / np.float32(cfg.fx)
+    d[..., 1] = (v - np.float32(cfg.cy)) / np.float32(cfg.fy)
+    d[..., 2] = 1.0
+    return d
+
+
+def _mesh_window(v: np.ndarray, cfg: CameraConfig, pose: np.ndarray, pad: int
+                 ) -> tuple[int, int, int, int] | None:
+    """Pixel rows and columns (r0, r1, c0, c1) that can see mesh vertices ``v``, or None
+    when it is out of view; the whole frame when part of it is behind the camera."""
+    cam = (np.asarray(v, dtype=np.float64) - pose[:3, 3]) @ pose[:3, :3]
+    if (cam[:, 2] <= 1e-6).any():
+        return 0, cfg.height, 0, cfg.width
+    u = cfg.fx * cam[:, 0] / cam[:, 2] + cfg.cx
+    w = cfg.fy * cam[:, 1] / cam[:, 2] + cfg.cy
+    c0, c1 = int(np.floor(u.min())) - pad, int(np.ceil(u.max())) + pad + 1
+    r0, r1 = int(np.floor(w.min())) - pad, int(np.ceil(w.max())) + pad + 1
+    c0, c1, r0, r1 = max(c0, 0), min(c1, cfg.width), max(r0, 0), min(r1, cfg.height)
+    if c0 >= c1 or r0 >= r1:
+        return None
+    return r0, r1, c0, c1
 
 
 def render_depth(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarray | None = None,
-                 rng: np.random.Generator | None = None) -> Render:
-    """Ray-cast the meshes (world frame) from the camera with Open3D's RaycastingScene.
+                 rng: np.random.Generator | None = None,
+                 table: tuple[tuple[float, float], tuple[float, float]] | None = None,
+                 ) -> Render:
+    """Render the z-depth the camera sees: a table rectangle at z = 0 (x and y ranges, if
+    given) and the meshes (world frame), ray-cast with Open3D's RaycastingScene.
 
-    With noise enabled and ``rng`` given, each pixel's ray passes through a point displaced by
-    the lateral noise; the depth noise itself is added by ``add_noise``.
+    The table is intersected analytically and only the pixels that can see a mesh are ray
+    cast, which keeps a 640 x 480 frame of a small object to a few thousand cast rays. With
+    noise enabled and ``rng`` given, each pixel's ray passes through a point displaced by the
+    lateral noise; the depth noise itself is added by ``add_noise``. Mesh ids: 0 the table,
+    i + 1 the i-th mesh, -1 nothing.
     """
-    o3d = _o3d()
     pose = camera_pose(cfg) if pose is None else pose
-    scene = o3d.t.geometry.RaycastingScene()
-    for v, f in meshes:
-        scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(v, dtype=np.float32)),
-                            o3d.core.Tensor(np.ascontiguousarray(f, dtype=np.uint32)))
+    h, w = cfg.height, cfg.width
     du = dv = None
-    if cfg.noise.enabled and rng is not None and cfg.noise.lateral_px > 0:
-        shape = (cfg.height, cfg.width)
-        du = rng.normal(0.0, cfg.noise.lateral_px, shape)
-        dv = rng.normal(0.0, cfg.noise.lateral_px, shape)
-    rays = _rays(cfg, pose, du, dv)
-    hit = scene.cast_rays(o3d.core.Tensor(rays))
-    t = hit["t_hit"].numpy().reshape(cfg.height, cfg.width).astype(np.float64)
-    gid = hit["geometry_ids"].numpy().reshape(cfg.height, cfg.width).astype(np.int64)
-    normals = hit["primitive_normals"].numpy().reshape(-1, 3).astype(np.float64)
-    dirs = rays[:, 3:].astype(np.float64)
-    dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
-    cos = np.abs(np.einsum("ij,ij->i", normals, dirs)).reshape(cfg.height, cfg.width)
-    valid = np.isfinite(t)
-    depth = np.where(valid, t, 0.0)
-    gid = np.where(valid, gid, -1)
-    return Render(depth, np.where(valid, cos, 0.0), gid)
+    n = cfg.noise
+    if n.enabled and rng is not None and n.lateral_px > 0:
+        du = rng.standard_normal((h, w), dtype=np.float32) * np.float32(n.lateral_px)
+        dv = rng.standard_normal((h, w), dtype=np.float32) * np.float32(n.lateral_px)
+    dirs = _pixel_rays(cfg, du, dv) @ pose[:3, :3].astype(np.float32).T  # world, (h, w, 3)
+    eye = pose[:3, 3]
+    depth = np.full((h, w), np.inf)
+    cos = np.zeros((h, w))
+    gid = np.full((h, w), -1, dtype=np.int64)
+    norm = np.linalg.norm(dirs, axis=2)
+    if table is not None:
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(dirs[..., 2] < 0, -eye[2] / dirs[..., 2], np.inf)
+            x = eye[0] + t * dirs[..., 0]
+            y = eye[1] + t * dirs[..., 1]
+        (x0, x1), (y0, y1) = table
+        on = np.isfinite(t) & (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
+        depth = np.where(on, t, np.inf)
+        cos = np.where(on, np.abs(dirs[..., 2]) / norm, 0.0)
+        gid = np.where(on, 0, -1)
+    windows = [_mesh_window(v, cfg, pose, 4) for v, _ in meshes]
+    if any(win is not None for win in windows):
+        o3d = _o3d()
+        scene = o3d.t.geometry.RaycastingScene()
+        for v, f in meshes:
+            scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(v, dtype=np.float32)),
+                                o3d.core.Tensor(np.ascontiguousarray(f, dtype=np.uint32)))
+        mask = np.zeros((h, w), dtype=bool)
+        for win in windows:
+            if win is not None:
+                r0, r1, c0, c1 = win
+                mask[r0:r1, c0:c1] = True
+        rows, cols = np.nonzero(mask)
+        rays = np.empty((len(rows), 6), dtype=np.float32)
+        rays[:, :3] = eye
+        rays[:, 3:] = dirs[rows, cols]
+        hit = scene.cast_rays(o3d.core.Tensor(rays))
+        t_mesh = hit["t_hit"].numpy().astype(np.float64)
+        closer = np.isfinite(t_mesh) & (t_mesh < depth[rows, cols])
+        r, c = rows[closer], cols[closer]
+        normals = hit["primitive_normals"].numpy()[closer].astype(np.float64)
+        depth[r, c] = t_mesh[closer]
+        cos[r, c] = np.abs(np.einsum("ij,ij->i", normals, rays[closer, 3:])) / norm[r, c]
+        gid[r, c] = hit["geometry_ids"].numpy()[closer].astype(np.int64) + 1
+    valid = np.isfinite(depth)
+    return Render(np.where(valid, depth, 0.0), cos, gid)
 
 
 def render_depth_tiny(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarray | None = None,
@@ -291,3 +337,12 @@ def depth_png_bytes(depth: np.ndarray) -> bytes:
     buf = io.BytesIO()
     Image.fromarray(mm).save(buf, format="PNG")
     return buf.getvalue()
+
+
+def project(points: np.ndarray, cfg: CameraConfig, pose: np.ndarray | None = None
+            ) -> np.ndarray:
+    """Pixel coordinates (n, 2) as (u = column, v = row), float, of world points (n, 3)."""
+    pose = camera_pose(cfg) if pose is None else pose
+    cam = (np.asarray(points, dtype=np.float64) - pose[:3, 3]) @ pose[:3, :3]
+    z = np.maximum(cam[:, 2], 1e-9)
+    return np.stack([cfg.fx * cam[:, 0] / z + cfg.cx, cfg.fy * cam[:, 1] / z + cfg.cy], axis=1)

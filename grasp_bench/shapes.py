@@ -360,31 +360,6 @@ def _bumpy_ball(p: Params) -> Manifold:
 # --------------------------------------------------------------------------------------------
 
 
-def _arch(flat: Manifold, length: float, rise: float, span: float | None = None) -> Manifold:
-    """Bend a flat piece lying along x (0 to ``length``) into an arch ``rise`` metres high,
-    spanning x = 0 to ``span`` (default: the whole length; beyond it the piece stays flat), so
-    that it rests on its two ends as real cutlery does.
-
-    The arch is flat on top over its middle 40 %: upside down, the piece rests on that flat
-    instead of rocking on a curve (a sine-shaped arch rocked for over 2 s in simulation).
-
-    Real forks, spoons and knives are curved, and the curve matters to the sensor: a flat
-    3 mm piece lies within one depth step (2 mm at 0.8 m) of the table, so the table-removal
-    step of preprocessing would take it away with the table.
-    """
-    fine = flat.refine_to_length(length / 40.0)
-
-    def bend(v: np.ndarray) -> np.ndarray:
-        out = np.array(v, dtype=np.float64)
-        t = np.clip(out[:, 0] / (span or length), 0.0, 1.0)
-        up = np.clip(t / 0.3, 0.0, 1.0)
-        down = np.clip((1.0 - t) / 0.3, 0.0, 1.0)
-        out[:, 2] += rise * (3 * up**2 - 2 * up**3) * (3 * down**2 - 2 * down**3)
-        return out
-
-    return fine.warp_batch(bend)
-
-
 def _fork(p: Params) -> Manifold:
     length, wh, wf, t = p["length"], p["handle_width"], p["head_width"], p["thickness"]
     neck_x, head_x = 0.55 * length, 0.70 * length
@@ -399,7 +374,7 @@ def _fork(p: Params) -> Manifold:
     for i in range(3):  # three slots between four tines
         y0 = -wf / 2 + tine + i * (tine + gap)
         outline = outline - _rect(0.78 * length, length + 0.001, y0, y0 + gap)
-    return _arch(Manifold.extrude(outline, t), length, p["arch"])
+    return Manifold.extrude(outline, t)
 
 
 def _knife(p: Params) -> Manifold:
@@ -409,11 +384,10 @@ def _knife(p: Params) -> Manifold:
                       (0.80 * length, -wb / 2), (0.93 * length, -0.2 * wb),
                       (length, 0.35 * wb), (0.95 * length, wb / 2), (0.46 * length, wb / 2),
                       (0.40 * length, 0.4 * wh)])
-    # The blade is thinner than the handle; both lie on the table.
-    # The arch ends where the blade starts to narrow, so the knife rests on a patch of its
-    # blade rather than on its point.
-    return _arch(Manifold.extrude(handle, t) + Manifold.extrude(blade, 0.7 * t), length,
-                 p["arch"], span=0.82 * length)
+    # A thin blade and a thick (wood or plastic) handle, as table knives have; both lie on
+    # the table. The handle is what a depth sensor sees: a 2-3 mm blade lies within one
+    # Kinect depth step (2 mm at 0.85 m) of the table.
+    return Manifold.extrude(handle, p["handle_thickness"]) + Manifold.extrude(blade, t)
 
 
 def _spoon(p: Params) -> Manifold:
@@ -424,9 +398,7 @@ def _spoon(p: Params) -> Manifold:
          _rect(0.70 * length, 0.72 * length, -0.18 * wh, 0.18 * wh)]
     )
     bowl = CrossSection.circle(1.0, _N_BIG).scale((bowl_len / 2, wb / 2))
-    flat = Manifold.extrude(handle + bowl.translate((length - bowl_len / 2, 0.0)), t)
-    # The far half of the bowl lies flat: a spoon rests on its bowl and its handle's end.
-    return _arch(flat, length, p["arch"], span=length - bowl_len / 2)
+    return Manifold.extrude(handle + bowl.translate((length - bowl_len / 2, 0.0)), t)
 
 
 def _spatula(p: Params) -> Manifold:
@@ -438,11 +410,11 @@ def _spatula(p: Params) -> Manifold:
         + [CrossSection.circle(rc, _N_SMALL).translate((x, s * (f * wb / 2 - rc)))
            for x, f in ((0.68 * length, 0.8), (length - rc, 1.0)) for s in (-1, 1)]
     )
-    outline = handle + blade
     for y in (-wb / 4, 0.0, wb / 4):  # three drain slots (genus 3)
         slot = _stadium(0.72 * length, length - 0.02, 0.003, 0.003)
-        outline = outline - slot.translate((0.0, y))
-    return _arch(Manifold.extrude(outline, t), length, p["arch"])
+        blade = blade - slot.translate((0.0, y))
+    # A thick moulded handle on a thin blade, both lying on the table.
+    return Manifold.extrude(handle, p["handle_thickness"]) + Manifold.extrude(blade, t)
 
 
 # --------------------------------------------------------------------------------------------
@@ -682,23 +654,21 @@ TEMPLATES: dict[str, Template] = {
         # cutlery
         _T("fork", "cutlery", False,
            {"length": (0.17, 0.21), "handle_width": (0.012, 0.018),
-            "head_width": (0.022, 0.028), "thickness": (0.002, 0.004),
-            "arch": (0.010, 0.016)},
-           _fork, "fork with four tines, curved to rest on its two ends"),
+            "head_width": (0.022, 0.028), "thickness": (0.002, 0.004)},
+           _fork, "flat fork with four tines"),
         _T("knife", "cutlery", False,
            {"length": (0.20, 0.24), "handle_width": (0.014, 0.02),
-            "blade_width": (0.018, 0.025), "thickness": (0.003, 0.005),
-            "arch": (0.010, 0.016)},
-           _knife, "table knife with a thinner pointed blade, curved"),
+            "blade_width": (0.018, 0.025), "thickness": (0.002, 0.003),
+            "handle_thickness": (0.008, 0.012)},
+           _knife, "table knife: thin pointed blade, thick handle"),
         _T("spoon", "cutlery", False,
            {"length": (0.15, 0.20), "handle_width": (0.010, 0.016),
-            "bowl_width": (0.03, 0.045), "thickness": (0.002, 0.004),
-            "arch": (0.010, 0.016)},
-           _spoon, "spoon with an elliptical bowl, curved to rest on its two ends"),
+            "bowl_width": (0.03, 0.045), "thickness": (0.002, 0.004)},
+           _spoon, "flat spoon with an elliptical bowl"),
         _T("spatula", "cutlery", False,
            {"length": (0.25, 0.32), "blade_width": (0.06, 0.09), "thickness": (0.002, 0.004),
-            "arch": (0.012, 0.020)},
-           _spatula, "slotted kitchen spatula, curved (offset) handle"),
+            "handle_thickness": (0.010, 0.014)},
+           _spatula, "slotted kitchen spatula with a thick handle"),
         # vertical_object
         _T("vase", "vertical_object", False,
            {"height": (0.15, 0.25), "diameter": (0.08, 0.14), "wall": (0.004, 0.007)},
