@@ -132,13 +132,14 @@ def read_cloud_file(path: str | Path, pose: np.ndarray | None = None) -> np.ndar
     NaN coordinates (a Kinect's organised clouds mark no-return pixels so) are dropped; a
     cloud with no finite point at all is an error.
     """
-    import open3d as o3d
+    import importlib
 
+    o3d: Any = importlib.import_module("open3d")  # its stubs are partial
     path = Path(path)
-    if not path.exists():
-        raise ConfigError(f"{path}: file not found")
     if path.suffix.lower() not in (".ply", ".pcd"):
         raise ConfigError(f"{path}: unsupported cloud format {path.suffix!r}; use .ply or .pcd")
+    if not path.exists():
+        raise ConfigError(f"{path}: file not found")
     if path.stat().st_size == 0:
         raise ConfigError(f"{path}: empty file")
     pcd = o3d.io.read_point_cloud(str(path), remove_nan_points=False,

@@ -198,5 +198,68 @@ def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
         sys.exit(EXIT_USER_ERROR)
 
 
+@main.command("capture")
+@click.argument("name", required=False)
+@catalogue_option
+@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the capture.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Folder for cloud.ply, depth.png, view.png and capture.json.")
+@click.option("--config", "config", default="default", show_default=True,
+              help="Capture preset name (default, noise-free) or a TOML file.")
+@click.option("--real", "real", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Run a real capture (PLY/PCD cloud or 16-bit depth PNG) through the chain.")
+@click.option("--intrinsics", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="JSON intrinsics for a depth PNG (fx, fy, cx, cy, width, height, "
+                   "depth_scale).")
+@click.option("--camera-pose", "camera_pose_file", type=click.Path(dir_okay=False,
+              path_type=Path), default=None,
+              help="JSON world-from-camera pose {\"matrix\": 4x4}, for clouds in the camera "
+                   "frame and depth images (default: the rig's Kinect).")
+def capture_cmd(name: str | None, catalogue_dir: Path | None, seed: int, out: Path,
+                config: str, real: Path | None, intrinsics: Path | None,
+                camera_pose_file: Path | None) -> None:
+    """Capture catalogue object NAME with the simulated Kinect, or a real file with --real."""
+    from . import capture as cap
+
+    cfg = cap.load_capture_config(config)
+    if real is not None:
+        if name is not None:
+            raise GraspBenchError("give either an object NAME or --real FILE, not both")
+        pose = cap.read_pose(camera_pose_file) if camera_pose_file else None
+        if real.suffix.lower() == ".png":
+            if intrinsics is None:
+                raise GraspBenchError(f"{real}: a depth PNG needs --intrinsics FILE.json")
+            raw, _ = cap.read_depth_png(real, intrinsics, cfg.camera, pose)
+            pose_used = pose
+        else:
+            raw = cap.read_cloud_file(real, pose)
+            pose_used = None
+        processed = cap.process_real(raw, cfg, seed, pose_used)
+        meta = cap.capture_meta(None, processed, cfg, {"source": str(real), "seed": seed})
+        cap.write_outputs(out, processed, meta)
+    else:
+        if name is None:
+            raise GraspBenchError("name an object to capture (see 'grasp-bench objects list') "
+                                  "or give --real FILE")
+        from .camera import project
+        from .catalogue import Catalogue
+        from .render import cloud_overlay
+
+        catalogue = Catalogue.load(catalogue_dir)
+        entry = catalogue.entry(name)
+        result = cap.capture(catalogue, entry.name, cfg, seed)
+        processed = result.processed
+        pts = processed.points if processed.points is not None else result.raw[:0]
+        picture = cloud_overlay(result.cos_incidence, result.mesh_id, project(pts, cfg.camera))
+        meta = cap.capture_meta(result, processed, cfg, {"seed": seed})
+        cap.write_outputs(out, processed, meta, depth=result.depth, picture=picture)
+    counts = ", ".join(f"{k} {v}" for k, v in processed.counts.items())
+    if processed.discarded:
+        click.echo(f"discarded: {processed.discarded} ({counts}); wrote {out}/capture.json")
+        sys.exit(1)
+    click.echo(f"wrote {out}: 1024 points{' (topped up)' if processed.filled else ''}; "
+               f"{counts}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

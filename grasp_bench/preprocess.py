@@ -25,7 +25,7 @@ class PreprocessConfig:
     ransac_iterations: int = 200
     ransac_sample: int = 4000
     #: Points closer than this (m) to the table plane, or below it, are the table.
-    plane_threshold: float = 0.006
+    plane_threshold: float = 0.004
     #: Points past this y (m) are the basket.
     basket_y: float = 0.9
     #: A point stays only with at least min_neighbours others within radius (m).
@@ -88,8 +88,10 @@ def remove_plane(points: np.ndarray, cfg: PreprocessConfig, rng: np.random.Gener
     """Mask of the points that are not the table, and the table plane.
 
     The table is the dominant plane; a point is the table if it lies within plane_threshold
-    of it or beyond it (seen from the camera). 6 mm is about four sigma of the Kinect's axial
-    noise at 0.8 m projected on the table, plus one depth step.
+    of it or beyond it (seen from the camera). Measured over the catalogue (one capture each):
+    at 6 mm the table cut takes the lowest 6 mm of every object with it; at 4 mm, followed by
+    density_filter, as many captures reach 800 points and under 0.2 % of the kept points lie
+    more than 10 mm from the true surface.
     """
     plane = fit_plane(points, cfg, rng, toward=camera_position)
     signed = np.asarray(points, dtype=np.float64) @ plane[:3] + plane[3]

@@ -1,0 +1,129 @@
+"""Captures end to end: deterministic, the object and only the object, real files round-trip."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import open3d as o3d
+import pytest
+from click.testing import CliRunner
+
+from grasp_bench.capture import (
+    capture,
+    capture_seed,
+    load_capture_config,
+    process_real,
+    read_cloud_file,
+    read_depth_png,
+)
+from grasp_bench.cli import main
+from grasp_bench.errors import ConfigError
+from grasp_bench.scene import posed_mesh
+
+CFG = load_capture_config()
+
+
+def test_same_seed_same_bytes_other_seed_other_pose(catalogue):
+    a = capture(catalogue, "mug_01", CFG, capture_seed(1, "mug_01", 0))
+    b = capture(catalogue, "mug_01", CFG, capture_seed(1, "mug_01", 0))
+    c = capture(catalogue, "mug_01", CFG, capture_seed(1, "mug_01", 1))
+    assert a.processed.points is not None
+    assert a.processed.points.tobytes() == b.processed.points.tobytes()
+    assert a.depth.tobytes() == b.depth.tobytes()
+    assert not np.allclose(a.placement.pose, c.placement.pose)
+
+
+def _far_fraction(catalogue, cap, limit=0.010):
+    v, f = posed_mesh(catalogue, cap.name, cap.placement.pose)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)),
+                        o3d.core.Tensor(f.astype(np.uint32)))
+    d = scene.compute_distance(o3d.core.Tensor(cap.processed.points)).numpy()
+    return (d > limit).sum(), len(d)
+
+
+def test_chain_keeps_the_object_and_only_the_object(catalogue):
+    # One object of every class (and a novel one): table, basket and outliers are gone.
+    names = ["bowl_01", "can_01", "lying_can_01", "cuboid_01", "ball_02", "spatula_01",
+             "vase_01", "hammer_01", "tissue_box"]
+    far = total = 0
+    for name in names:
+        cap = capture(catalogue, name, CFG, capture_seed(3, name, 0))
+        assert cap.processed.points is not None, (name, cap.processed.discarded)
+        assert cap.processed.points.shape == (1024, 3)
+        n_far, n = _far_fraction(catalogue, cap)
+        far, total = far + n_far, total + n
+    assert far / total < 0.01
+
+
+def test_real_cloud_files_give_the_in_memory_result(catalogue, tmp_path):
+    cap = capture(catalogue, "can_02", CFG, capture_seed(5, "can_02", 0))
+    memory = process_real(cap.raw, CFG, seed=11)
+    assert memory.points is not None
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cap.raw.astype(np.float64)))
+    for suffix in ("ply", "pcd"):
+        path = tmp_path / f"cloud.{suffix}"
+        assert o3d.io.write_point_cloud(str(path), pcd)
+        from_file = process_real(read_cloud_file(path), CFG, seed=11)
+        assert from_file.points.tobytes() == memory.points.tobytes(), suffix
+
+
+def test_bad_real_files_are_one_line_errors(tmp_path):
+    empty = tmp_path / "empty.ply"
+    empty.write_bytes(b"")
+    with pytest.raises(ConfigError, match="empty file"):
+        read_cloud_file(empty)
+    with pytest.raises(ConfigError, match="unsupported cloud format"):
+        read_cloud_file(tmp_path / "x.xyz")
+    nan = tmp_path / "nan.pcd"
+    o3d.io.write_point_cloud(str(nan), o3d.geometry.PointCloud(
+        o3d.utility.Vector3dVector(np.full((10, 3), np.nan))))
+    with pytest.raises(ConfigError, match="NaN"):
+        read_cloud_file(nan)
+    junk = tmp_path / "junk.ply"
+    junk.write_bytes(b"not a ply at all")
+    with pytest.raises(ConfigError, match="no points"):
+        read_cloud_file(junk)
+
+
+def test_depth_png_in_the_wrong_unit_is_refused(tmp_path):
+    from PIL import Image
+
+    intr = tmp_path / "k.json"
+    intr.write_text(json.dumps({"fx": 525, "fy": 525, "cx": 319.5, "cy": 239.5,
+                                "width": 64, "height": 48, "depth_scale": 1.0}))
+    png = tmp_path / "d.png"
+    Image.fromarray(np.full((48, 64), 900, dtype=np.uint16)).save(png)  # millimetres
+    with pytest.raises(ConfigError, match="another unit"):
+        read_depth_png(png, intr, CFG.camera)
+    intr.write_text(json.dumps({"fx": 525, "fy": 525, "cx": 31.5, "cy": 23.5,
+                                "width": 64, "height": 48, "depth_scale": 0.001}))
+    pts, cam = read_depth_png(png, intr, CFG.camera)
+    assert len(pts) == 64 * 48 and cam.width == 64
+    (tmp_path / "bad.png").write_bytes(b"nope")
+    with pytest.raises(ConfigError, match="not a readable PNG"):
+        read_depth_png(tmp_path / "bad.png", intr, CFG.camera)
+
+
+def test_capture_cli_writes_cloud_depth_and_picture(catalogue, tmp_path):
+    out = tmp_path / "cap"
+    result = CliRunner().invoke(main, ["capture", "can_01", "--seed", "3", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    assert {p.name for p in out.iterdir()} == {"cloud.ply", "depth.png", "view.png",
+                                               "capture.json"}
+    meta = json.loads((out / "capture.json").read_text())
+    assert meta["object"] == "can_01" and meta["discarded"] is None
+    cloud = o3d.io.read_point_cloud(str(out / "cloud.ply"))
+    assert len(cloud.points) == 1024 and cloud.has_normals()
+    raw = capture(catalogue, "can_01", CFG, 3).raw
+    scan = tmp_path / "scan.pcd"
+    o3d.io.write_point_cloud(str(scan), o3d.geometry.PointCloud(
+        o3d.utility.Vector3dVector(raw.astype(np.float64))))
+    real = CliRunner().invoke(main, ["capture", "--real", str(scan), "--out",
+                                     str(tmp_path / "real")])
+    assert real.exit_code == 0, real.output
+    assert (tmp_path / "real" / "cloud.ply").exists()
+    bad = CliRunner().invoke(main, ["capture", "--real", str(tmp_path / "missing.ply"),
+                                    "--out", str(tmp_path / "r2")])
+    assert bad.exit_code == 2 and bad.stderr.startswith("error: ")
