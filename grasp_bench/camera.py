@@ -280,33 +280,29 @@ def add_noise(render: Render, cfg: CameraConfig, rng: np.random.Generator) -> np
     valid = depth > 0
     if n.enabled:
         theta = np.arccos(np.clip(render.cos_incidence, 0.0, 1.0))
-        noisy = depth + rng.normal(0.0, 1.0, depth.shape) * axial_sigma(depth, theta, n)
+        noise = rng.standard_normal(depth.shape, dtype=np.float32)
+        noisy = depth + noise * axial_sigma(depth, theta, n)
         depth = np.where(valid, quantise_depth(np.maximum(noisy, 1e-3), cfg), 0.0)
         span = max(n.grazing_end - n.grazing_start, 1e-9)
         p_graze = np.clip((np.degrees(theta) - n.grazing_start) / span, 0.0, 1.0)
         edge = _depth_edges(render.depth, n.edge_jump)
         p_drop = 1.0 - (1.0 - p_graze) * (1.0 - np.where(edge, n.edge_dropout, 0.0))
-        depth = np.where(rng.random(depth.shape) < p_drop, 0.0, depth)
+        depth = np.where(rng.random(depth.shape, dtype=np.float32) < p_drop, 0.0, depth)
     depth = np.where((depth >= cfg.min_range) & (depth <= cfg.max_range), depth, 0.0)
     return depth
 
 
 def _depth_edges(depth: np.ndarray, jump: float) -> np.ndarray:
-    """Pixels whose 4-neighbourhood holds a depth jump above ``jump`` metres or no return."""
-    d = np.where(depth > 0, depth, np.inf)
+    """Pixels next to a neighbour (4-neighbourhood) more than ``jump`` metres nearer or farther
+    (both with a return); pixels without a return are never edges."""
+    valid = depth > 0
     edge = np.zeros(depth.shape, dtype=bool)
-    for axis in (0, 1):
-        diff = np.abs(np.diff(d, axis=axis))
-        big = ~(diff <= jump)  # inf - inf is nan: a hole next to a hole is no edge either way
-        big &= np.isfinite(np.minimum(np.take(d, range(d.shape[axis] - 1), axis=axis),
-                                      np.take(d, range(1, d.shape[axis]), axis=axis)))
-        if axis == 0:
-            edge[:-1] |= big
-            edge[1:] |= big
-        else:
-            edge[:, :-1] |= big
-            edge[:, 1:] |= big
-    return edge & (depth > 0)
+    for a, b in (((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
+                 ((slice(None), slice(1, None)), (slice(None), slice(None, -1)))):
+        big = (np.abs(depth[a] - depth[b]) > jump) & valid[a] & valid[b]
+        edge[a] |= big
+        edge[b] |= big
+    return edge
 
 
 def depth_to_points(depth: np.ndarray, cfg: CameraConfig, pose: np.ndarray | None = None

@@ -128,6 +128,16 @@ def radius_filter(points: np.ndarray, radius: float, min_neighbours: int) -> np.
     return keep
 
 
+def _has_neighbours(tree: Any, query: np.ndarray, radius: float, k: int) -> np.ndarray:
+    """Whether each query point (itself in the tree) has at least ``k`` others within
+    ``radius``: its (k + 1)-th nearest neighbour lies within the radius. For small k this is
+    cheaper than counting every neighbour (dense surfaces hold dozens within 8 mm)."""
+    if len(tree.data) <= k:
+        return np.zeros(len(query), dtype=bool)
+    dist, _ = tree.query(query, k=[k + 1], distance_upper_bound=radius * (1 + 1e-12))
+    return np.isfinite(dist[:, 0])
+
+
 def density_filter(points: np.ndarray, radius: float, min_neighbours: int) -> np.ndarray:
     """Mask of the points with at least ``min_neighbours`` others within ``radius`` metres,
     for a small radius: the local-density step we add to the thesis' chain.
@@ -144,8 +154,7 @@ def density_filter(points: np.ndarray, radius: float, min_neighbours: int) -> np
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) == 0 or min_neighbours <= 0:
         return np.ones(len(pts), dtype=bool)
-    counts = cKDTree(pts).query_ball_point(pts, radius, return_length=True)
-    return np.asarray(counts) - 1 >= min_neighbours
+    return _has_neighbours(cKDTree(pts), pts, radius, min_neighbours)
 
 
 def radius_filter_reference(points: np.ndarray, radius: float, min_neighbours: int

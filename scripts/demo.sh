@@ -11,4 +11,5 @@ mkdir -p outputs
 $gb objects build --out outputs/catalogue --check object_meshes
 $gb objects list --catalogue outputs/catalogue
 $gb objects sheet --catalogue outputs/catalogue --out outputs/catalogue_sheet.png
-echo "demo: contact sheet written to outputs/catalogue_sheet.png"
+$gb capture mug_01 --seed 0 --out outputs/capture_mug_01
+echo "demo: contact sheet in outputs/catalogue_sheet.png, a capture in outputs/capture_mug_01/"

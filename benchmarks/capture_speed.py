@@ -1,0 +1,41 @@
+"""Captures per second per core: render + noise + preprocessing (target >= 20), with the
+breakdown, and the physics settling time reported beside it (one process, one object at a
+time, the catalogue cycled through)."""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import sys
+
+from grasp_bench.capture import capture, capture_seed, load_capture_config
+from grasp_bench.catalogue import Catalogue
+
+
+def main(n: int = 60) -> None:
+    cat = Catalogue.load()
+    cfg = load_capture_config()
+    names = [e.name for e in cat]
+    capture(cat, names[0], cfg, 0)  # warm-up: imports, Open3D and pybullet start-up
+    stages: dict[str, list[float]] = {"settle": [], "render": [], "noise": [], "preprocess": []}
+    for i in range(n):
+        name = names[(i * 7) % len(names)]
+        result = capture(cat, name, cfg, capture_seed(0, name, i))
+        for k, v in result.timings.items():
+            stages[k].append(v)
+    mean = {k: statistics.mean(v) for k, v in stages.items()}
+    sensor = mean["render"] + mean["noise"] + mean["preprocess"]
+    for k, v in mean.items():
+        print(f"{k:>10}: {1000 * v:7.1f} ms mean")
+    print(f"render + noise + preprocess: {1 / sensor:.1f} captures/s/core "
+          f"(with settling: {1 / (sensor + mean['settle']):.1f})")
+    print(json.dumps({"benchmark": "capture_speed", "cores": os.cpu_count(), "captures": n,
+                      **{f"{k}_ms": round(1000 * v, 2) for k, v in mean.items()},
+                      "captures_per_s_per_core": round(1 / sensor, 2),
+                      "with_settle_per_s_per_core": round(1 / (sensor + mean["settle"]), 2),
+                      "target_per_s_per_core": 20}))
+
+
+if __name__ == "__main__":
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 60)
