@@ -8,6 +8,7 @@ images hold z-depth in metres (0 where the sensor gave no return).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -100,18 +101,18 @@ def _o3d() -> Any:
     return importlib.import_module("open3d")
 
 
-def _pixel_rays(cfg: CameraConfig, du: np.ndarray | None, dv: np.ndarray | None) -> np.ndarray:
-    """(h, w, 3) float32 ray directions in the optical frame with unit z, so the ray
-    parameter at a hit is the z-depth. ``du``, ``dv`` (h, w) displace the pixel centres."""
-    v, u = np.mgrid[0 : cfg.height, 0 : cfg.width].astype(np.float32)
-    if du is not None and dv is not None:
-        u += du
-        v += dv
-    d = np.empty((cfg.height, cfg.width, 3), dtype=np.float32)
-    d[..., 0] = (u - np.float32(cfg.cx)) / np.float32(cfg.fx)
-    d[..., 1] = (v - np.float32(cfg.cy)) / np.float32(cfg.fy)
-    d[..., 2] = 1.0
-    return d
+@functools.lru_cache(maxsize=8)
+def _base_rays(width: int, height: int, fx: float, fy: float, cx: float, cy: float
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """The pixel-centre ray of every pixel in the optical frame with unit z, as two (h, w)
+    float32 arrays x = (u - cx) / fx and y = (v - cy) / fy (cached: it depends on the
+    intrinsics only)."""
+    v, u = np.mgrid[0:height, 0:width].astype(np.float32)
+    x = (u - np.float32(cx)) / np.float32(fx)
+    y = (v - np.float32(cy)) / np.float32(fy)
+    x.flags.writeable = False
+    y.flags.writeable = False
+    return x, y
 
 
 def _mesh_window(v: np.ndarray, cfg: CameraConfig, pose: np.ndarray, pad: int
@@ -142,31 +143,33 @@ def render_depth(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarray | N
     cast, which keeps a 640 x 480 frame of a small object to a few thousand cast rays. With
     noise enabled and ``rng`` given, each pixel's ray passes through a point displaced by the
     lateral noise; the depth noise itself is added by ``add_noise``. Mesh ids: 0 the table,
-    i + 1 the i-th mesh, -1 nothing.
+    i + 1 the i-th mesh, -1 nothing. Arrays are float32: at 4 m its resolution is 0.5 µm.
     """
     pose = camera_pose(cfg) if pose is None else pose
     h, w = cfg.height, cfg.width
-    du = dv = None
+    x, y = _base_rays(w, h, cfg.fx, cfg.fy, cfg.cx, cfg.cy)
     n = cfg.noise
     if n.enabled and rng is not None and n.lateral_px > 0:
-        du = rng.standard_normal((h, w), dtype=np.float32) * np.float32(n.lateral_px)
-        dv = rng.standard_normal((h, w), dtype=np.float32) * np.float32(n.lateral_px)
-    dirs = _pixel_rays(cfg, du, dv) @ pose[:3, :3].astype(np.float32).T  # world, (h, w, 3)
+        x = x + rng.standard_normal((h, w), dtype=np.float32) * np.float32(n.lateral_px / cfg.fx)
+        y = y + rng.standard_normal((h, w), dtype=np.float32) * np.float32(n.lateral_px / cfg.fy)
+    r = pose[:3, :3].astype(np.float32)
     eye = pose[:3, 3]
-    depth = np.full((h, w), np.inf)
-    cos = np.zeros((h, w))
-    gid = np.full((h, w), -1, dtype=np.int64)
-    norm = np.linalg.norm(dirs, axis=2)
+    # World direction of each ray: R (x, y, 1); its length is that of (x, y, 1).
+    inv_norm = 1.0 / np.sqrt(x * x + y * y + np.float32(1.0))
+    depth = np.full((h, w), np.inf, dtype=np.float32)
+    cos = np.zeros((h, w), dtype=np.float32)
+    gid = np.full((h, w), -1, dtype=np.int32)
     if table is not None:
+        dz = r[2, 0] * x + r[2, 1] * y + r[2, 2]
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(dirs[..., 2] < 0, -eye[2] / dirs[..., 2], np.inf)
-            x = eye[0] + t * dirs[..., 0]
-            y = eye[1] + t * dirs[..., 1]
+            t = np.where(dz < 0, np.float32(-eye[2]) / dz, np.float32(np.inf))
+        px = np.float32(eye[0]) + t * (r[0, 0] * x + r[0, 1] * y + r[0, 2])
+        py = np.float32(eye[1]) + t * (r[1, 0] * x + r[1, 1] * y + r[1, 2])
         (x0, x1), (y0, y1) = table
-        on = np.isfinite(t) & (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
-        depth = np.where(on, t, np.inf)
-        cos = np.where(on, np.abs(dirs[..., 2]) / norm, 0.0)
-        gid = np.where(on, 0, -1)
+        on = (t < np.inf) & (px >= x0) & (px <= x1) & (py >= y0) & (py <= y1)
+        depth = np.where(on, t, depth)
+        cos = np.where(on, np.abs(dz) * inv_norm, cos)
+        gid = np.where(on, np.int32(0), gid)
     windows = [_mesh_window(v, cfg, pose, 4) for v, _ in meshes]
     if any(win is not None for win in windows):
         o3d = _o3d()
@@ -180,19 +183,20 @@ def render_depth(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarray | N
                 r0, r1, c0, c1 = win
                 mask[r0:r1, c0:c1] = True
         rows, cols = np.nonzero(mask)
+        d_cam = np.stack([x[rows, cols], y[rows, cols], np.ones(len(rows), np.float32)], 1)
         rays = np.empty((len(rows), 6), dtype=np.float32)
         rays[:, :3] = eye
-        rays[:, 3:] = dirs[rows, cols]
+        rays[:, 3:] = d_cam @ r.T
         hit = scene.cast_rays(o3d.core.Tensor(rays))
-        t_mesh = hit["t_hit"].numpy().astype(np.float64)
+        t_mesh = hit["t_hit"].numpy()
         closer = np.isfinite(t_mesh) & (t_mesh < depth[rows, cols])
-        r, c = rows[closer], cols[closer]
-        normals = hit["primitive_normals"].numpy()[closer].astype(np.float64)
-        depth[r, c] = t_mesh[closer]
-        cos[r, c] = np.abs(np.einsum("ij,ij->i", normals, rays[closer, 3:])) / norm[r, c]
-        gid[r, c] = hit["geometry_ids"].numpy()[closer].astype(np.int64) + 1
-    valid = np.isfinite(depth)
-    return Render(np.where(valid, depth, 0.0), cos, gid)
+        rr, cc = rows[closer], cols[closer]
+        normals = hit["primitive_normals"].numpy()[closer]
+        depth[rr, cc] = t_mesh[closer]
+        cos[rr, cc] = np.abs(np.einsum("ij,ij->i", normals, rays[closer, 3:])) * inv_norm[rr, cc]
+        gid[rr, cc] = hit["geometry_ids"].numpy()[closer].astype(np.int32) + 1
+    depth[~np.isfinite(depth)] = 0.0
+    return Render(depth, cos, gid)
 
 
 def render_depth_tiny(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarray | None = None,
@@ -240,8 +244,8 @@ def render_depth_tiny(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarra
 
 def axial_sigma(z: np.ndarray, theta: np.ndarray | float, noise: NoiseConfig) -> np.ndarray:
     """Axial noise sigma (metres) at z-depth ``z`` (m) and incidence ``theta`` (rad)."""
-    z = np.asarray(z, dtype=np.float64)
-    theta = np.minimum(np.asarray(theta, dtype=np.float64), math.pi / 2 - 1e-3)
+    z = np.asarray(z)
+    theta = np.minimum(np.asarray(theta), math.pi / 2 - 1e-3)
     grazing = noise.axial_angle / np.sqrt(np.maximum(z, 1e-6)) * theta**2 / (
         math.pi / 2 - theta) ** 2
     return noise.axial_a + noise.axial_b * (z - noise.axial_c) ** 2 + grazing
@@ -249,14 +253,12 @@ def axial_sigma(z: np.ndarray, theta: np.ndarray | float, noise: NoiseConfig) ->
 
 def quantise_depth(z: np.ndarray, cfg: CameraConfig) -> np.ndarray:
     """Snap z-depths (m) to the sensor's steps: disparity fx * baseline / z rounded to
-    1/subpixel pixels. Zeros stay zero."""
-    z = np.asarray(z, dtype=np.float64)
-    fb = cfg.fx * cfg.noise.baseline
-    k = cfg.noise.subpixel
+    1/subpixel pixels. Zeros stay zero. Keeps the input's float type."""
+    z = np.asarray(z)
+    fbk = z.dtype.type(cfg.fx * cfg.noise.baseline * cfg.noise.subpixel)
     with np.errstate(divide="ignore"):
-        disparity = np.where(z > 0, fb / np.where(z > 0, z, 1.0), 0.0)
-    steps = np.round(disparity * k)
-    return np.where(steps > 0, fb * k / np.maximum(steps, 1.0), 0.0)
+        steps = np.round(fbk / z)
+    return np.where((z > 0) & (steps > 0), fbk / np.maximum(steps, 1), 0).astype(z.dtype)
 
 
 def expected_depth_std(z: float, theta: float, cfg: CameraConfig) -> float:
@@ -272,24 +274,26 @@ def expected_depth_std(z: float, theta: float, cfg: CameraConfig) -> float:
 
 
 def add_noise(render: Render, cfg: CameraConfig, rng: np.random.Generator) -> np.ndarray:
-    """The depth image (h, w, metres) the Kinect would report for ``render``: axial noise,
-    disparity quantisation, dropout at grazing angles and depth edges, and the range limits.
-    With noise disabled only the range limits apply."""
-    depth = render.depth.copy()
+    """The depth image (h, w, metres, float32) the Kinect would report for ``render``: axial
+    noise, disparity quantisation, dropout at grazing angles and depth edges, and the range
+    limits. With noise disabled only the range limits apply."""
+    depth = np.asarray(render.depth, dtype=np.float32)
     n = cfg.noise
-    valid = depth > 0
     if n.enabled:
-        theta = np.arccos(np.clip(render.cos_incidence, 0.0, 1.0))
-        noise = rng.standard_normal(depth.shape, dtype=np.float32)
-        noisy = depth + noise * axial_sigma(depth, theta, n)
-        depth = np.where(valid, quantise_depth(np.maximum(noisy, 1e-3), cfg), 0.0)
-        span = max(n.grazing_end - n.grazing_start, 1e-9)
-        p_graze = np.clip((np.degrees(theta) - n.grazing_start) / span, 0.0, 1.0)
+        valid = depth > 0
+        theta = np.arccos(np.clip(render.cos_incidence, 0.0, 1.0)).astype(np.float32)
+        sigma = axial_sigma(depth, theta, n).astype(np.float32)
+        noisy = depth + rng.standard_normal(depth.shape, dtype=np.float32) * sigma
+        depth = np.where(valid, quantise_depth(np.maximum(noisy, np.float32(1e-3)), cfg),
+                         np.float32(0.0))
+        span = max(math.radians(n.grazing_end - n.grazing_start), 1e-9)
+        p_drop = np.clip((theta - np.float32(math.radians(n.grazing_start))) / np.float32(span),
+                         0.0, 1.0)
         edge = _depth_edges(render.depth, n.edge_jump)
-        p_drop = 1.0 - (1.0 - p_graze) * (1.0 - np.where(edge, n.edge_dropout, 0.0))
-        depth = np.where(rng.random(depth.shape, dtype=np.float32) < p_drop, 0.0, depth)
-    depth = np.where((depth >= cfg.min_range) & (depth <= cfg.max_range), depth, 0.0)
-    return depth
+        p_drop[edge] = 1.0 - (1.0 - p_drop[edge]) * (1.0 - n.edge_dropout)
+        depth[rng.random(depth.shape, dtype=np.float32) < p_drop] = 0.0
+    return np.where((depth >= cfg.min_range) & (depth <= cfg.max_range), depth,
+                    np.float32(0.0)).astype(np.float32)
 
 
 def _depth_edges(depth: np.ndarray, jump: float) -> np.ndarray:
@@ -307,20 +311,23 @@ def _depth_edges(depth: np.ndarray, jump: float) -> np.ndarray:
 
 def depth_to_points(depth: np.ndarray, cfg: CameraConfig, pose: np.ndarray | None = None
                     ) -> tuple[np.ndarray, np.ndarray]:
-    """World-frame points (n, 3) float64 of the valid pixels of a z-depth image, and their
-    (row, column) pixel indices (n, 2)."""
+    """World-frame points (n, 3) float32 of the valid pixels of a z-depth image, at the pixel
+    centres, and their (row, column) pixel indices (n, 2)."""
     if depth.shape != (cfg.height, cfg.width):
         raise ConfigError(
             f"depth image is {depth.shape[1]}x{depth.shape[0]}, the camera config expects "
             f"{cfg.width}x{cfg.height}"
         )
     pose = camera_pose(cfg) if pose is None else pose
+    x, y = _base_rays(cfg.width, cfg.height, cfg.fx, cfg.fy, cfg.cx, cfg.cy)
     rows, cols = np.nonzero(depth > 0)
-    z = depth[rows, cols].astype(np.float64)
-    x = (cols - cfg.cx) / cfg.fx * z
-    y = (rows - cfg.cy) / cfg.fy * z
-    cam = np.stack([x, y, z], axis=1)
-    return cam @ pose[:3, :3].T + pose[:3, 3], np.stack([rows, cols], axis=1)
+    z = depth[rows, cols].astype(np.float32)
+    r = pose[:3, :3].astype(np.float32)
+    xz, yz = x[rows, cols] * z, y[rows, cols] * z
+    pts = np.empty((len(z), 3), dtype=np.float32)
+    for i in range(3):
+        pts[:, i] = r[i, 0] * xz + r[i, 1] * yz + r[i, 2] * z + np.float32(pose[i, 3])
+    return pts, np.stack([rows, cols], axis=1)
 
 
 def depth_png_bytes(depth: np.ndarray) -> bytes:

@@ -106,10 +106,11 @@ def basket_filter(points: np.ndarray, y_max: float) -> np.ndarray:
 def radius_filter(points: np.ndarray, radius: float, min_neighbours: int) -> np.ndarray:
     """Mask of the points with at least ``min_neighbours`` others within ``radius`` metres.
 
-    Exact, and fast on dense objects: any two points in one grid cell of side radius / sqrt(3)
-    are within ``radius`` of each other, so every point of a cell holding more than
-    ``min_neighbours`` points passes without a search; only the rest are counted with a
-    k-d tree (a plain count over a 0.2 m radius costs ~9 M pairs for a 3,000-point cloud).
+    Exact, and fast on clouds of a few thousand points where a plain count over a 0.2 m ball
+    costs millions of pairs. Points are binned in a grid of side s = radius / (2 sqrt 3):
+    every point of the 3 x 3 x 3 cells around a point's cell lies within ``radius`` of it (a
+    lower bound on its count), and no point outside the 9 x 9 x 9 cells around it does (an
+    upper bound). Only points the two bounds leave undecided are counted with a k-d tree.
     """
     from scipy.spatial import cKDTree
 
@@ -117,15 +118,39 @@ def radius_filter(points: np.ndarray, radius: float, min_neighbours: int) -> np.
     keep = np.zeros(len(pts), dtype=bool)
     if len(pts) == 0:
         return keep
-    cells = np.floor(pts / (radius / np.sqrt(3.0))).astype(np.int64)
-    _, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.ravel()
-    keep[counts[inverse] > min_neighbours] = True
-    rest = np.flatnonzero(~keep)
+    side = radius / (2.0 * np.sqrt(3.0))
+    reach = int(np.ceil(radius / side))
+    cell = np.floor((pts - pts.min(axis=0)) / side).astype(np.int64)
+    shape = cell.max(axis=0) + 1
+    undecided = np.ones(len(pts), dtype=bool)
+    if int(np.prod(shape + 2 * reach)) <= 8_000_000:
+        grid = np.zeros(tuple(shape), dtype=np.int64)
+        np.add.at(grid, tuple(cell.T), 1)
+        lower = _block_sums(grid, 1)[tuple(cell.T)] - 1
+        upper = _block_sums(grid, reach)[tuple(cell.T)] - 1
+        keep[lower >= min_neighbours] = True
+        undecided = (lower < min_neighbours) & (upper >= min_neighbours)
+    rest = np.flatnonzero(undecided)
     if len(rest):
         found = cKDTree(pts).query_ball_point(pts[rest], radius, return_length=True)
         keep[rest] = np.asarray(found) - 1 >= min_neighbours
     return keep
+
+
+def _block_sums(grid: np.ndarray, m: int) -> np.ndarray:
+    """For every cell, the sum of ``grid`` over the (2m + 1)^3 block centred on it (a
+    summed-volume table; cells outside the grid count zero)."""
+    padded = np.pad(grid, m)
+    c = np.pad(padded.cumsum(0).cumsum(1).cumsum(2), ((1, 0), (1, 0), (1, 0)))
+    n = 2 * m + 1
+    nx, ny, nz = grid.shape
+    hi = (slice(n, n + nx), slice(n, n + ny), slice(n, n + nz))
+
+    def s(a: int, b: int, d: int) -> np.ndarray:
+        return c[a : a + nx, b : b + ny, d : d + nz]
+
+    return (c[hi] - s(0, n, n) - s(n, 0, n) - s(n, n, 0)
+            + s(0, 0, n) + s(0, n, 0) + s(n, 0, 0) - s(0, 0, 0))
 
 
 def _has_neighbours(tree: Any, query: np.ndarray, radius: float, k: int) -> np.ndarray:
@@ -284,10 +309,12 @@ def run(raw: np.ndarray, cfg: PreprocessConfig, rng: np.random.Generator,
     counts["after_plane"] = len(pts)
     pts = pts[basket_filter(pts, cfg.basket_y)]
     counts["after_basket"] = len(pts)
-    pts = pts[radius_filter(pts, cfg.radius, cfg.min_neighbours)]
-    counts["after_radius"] = len(pts)
+    # The local density filter runs first: it takes the table's salt noise away cheaply,
+    # which leaves the radius filter's bounds (see radius_filter) little to count.
     pts = pts[density_filter(pts, cfg.local_radius, cfg.local_neighbours)]
     counts["after_density"] = len(pts)
+    pts = pts[radius_filter(pts, cfg.radius, cfg.min_neighbours)]
+    counts["after_radius"] = len(pts)
     if len(pts) < cfg.min_points:
         return discard(f"{len(pts)} object points, fewer than {cfg.min_points}", plane)
     filled = len(pts) < cfg.n_points
