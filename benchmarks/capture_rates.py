@@ -1,4 +1,5 @@
-"""Over the whole catalogue and novel set, SEEDS captures each: how many give a 1024-point
+"""Usage: capture_rates.py [SEEDS] [CONFIG]. Over the whole catalogue and novel set, SEEDS
+captures each with capture preset CONFIG: how many give a 1024-point
 cloud, how many are topped up (Poisson fill) or discarded, per class (target: >= 97% usable);
 and how many kept points lie more than 10 mm from the true surface (target: < 1%)."""
 
@@ -17,9 +18,9 @@ from grasp_bench.catalogue import Catalogue
 from grasp_bench.scene import posed_mesh
 
 
-def main(seeds: int = 3) -> None:
+def main(seeds: int = 3, config: str = "default") -> None:
     cat = Catalogue.load()
-    cfg = load_capture_config()
+    cfg = load_capture_config(config)
     rows: dict[str, list[tuple[str, bool, bool]]] = collections.defaultdict(list)
     far = kept = 0
     failures = []
@@ -51,7 +52,8 @@ def main(seeds: int = 3) -> None:
           f"surface: {100 * far / max(kept, 1):.3f}%")
     for line in failures:
         print("  discarded", line)
-    print(json.dumps({"benchmark": "capture_rates", "cores": os.cpu_count(), "seeds": seeds,
+    print(json.dumps({"benchmark": "capture_rates", "config": config,
+                      "cores": os.cpu_count(), "seeds": seeds,
                       "captures": total, "usable": usable,
                       "usable_fraction": round(usable / total, 4),
                       "far_points_fraction": round(far / max(kept, 1), 5),
@@ -59,4 +61,5 @@ def main(seeds: int = 3) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3)
+    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3,
+         sys.argv[2] if len(sys.argv) > 2 else "default")

@@ -224,8 +224,8 @@ def write_outputs(out: str | Path, processed: Processed, meta: dict[str, Any], *
                   depth: np.ndarray | None = None, picture: np.ndarray | None = None) -> Path:
     """Write a capture's files into ``out``: ``cloud.ply`` (the 1024 points with normals),
     ``depth.png`` (16-bit millimetres), ``view.png`` (the cloud over the object) and
-    ``capture.json`` (counts, poses, seed, config hash). A discarded capture writes only the
-    JSON, which says why."""
+    ``capture.json`` (counts, poses, seed, config hash). A discarded capture has no
+    ``cloud.ply``; its JSON says why."""
     from .camera import depth_png_bytes
     from .meshes import write_atomic
     from .render import save_png

@@ -554,7 +554,7 @@ _SCENE_COLOURS = np.array([[0.80, 0.78, 0.74], [0.55, 0.65, 0.80], [0.65, 0.50, 
 
 
 def cloud_overlay(cos_incidence: np.ndarray, mesh_id: np.ndarray, uv: np.ndarray, *,
-                  object_id: int = 1, margin: int = 40, dot_px: int = 2,
+                  object_id: int = 1, margin: int = 30, min_size: int = 480, dot_px: int = 2,
                   dot_colour: tuple[int, int, int] = (220, 30, 30)) -> np.ndarray:
     """The camera's view of a scene, shaded by incidence, with a cloud drawn over it.
 
@@ -563,27 +563,33 @@ def cloud_overlay(cos_incidence: np.ndarray, mesh_id: np.ndarray, uv: np.ndarray
     cos_incidence : (h, w) float, cosine of each pixel's incidence angle (0 where no hit).
     mesh_id : (h, w) int, which mesh each pixel shows (0 table, 1 object, 2 basket; -1 none).
     uv : (n, 2) float, pixel coordinates (column, row) of the cloud's points.
-    object_id : the mesh to crop around, with ``margin`` pixels on each side.
+    object_id : the mesh to crop around, with ``margin`` pixels on each side; the crop is
+        enlarged by a whole factor to at least ``min_size`` pixels on its longer side, and
+        the points are drawn as ``dot_px`` squares on the enlarged image.
 
     Returns
     -------
-    (h', w', 3) uint8 RGB, cropped around the object (the whole frame if it is not in view).
+    (h', w', 3) uint8 RGB.
     """
     h, w = mesh_id.shape
-    colour = _SCENE_COLOURS[np.clip(mesh_id, 0, len(_SCENE_COLOURS) - 1)]
-    shade = (0.35 + 0.65 * np.clip(cos_incidence, 0.0, 1.0))[..., None]
-    img = np.where((mesh_id >= 0)[..., None], colour * shade, 1.0)
+    rs, cs = np.nonzero(mesh_id == object_id)
+    if len(rs):
+        r0, r1 = max(rs.min() - margin, 0), min(rs.max() + margin + 1, h)
+        c0, c1 = max(cs.min() - margin, 0), min(cs.max() + margin + 1, w)
+    else:
+        r0, r1, c0, c1 = 0, h, 0, w
+    ids = mesh_id[r0:r1, c0:c1]
+    colour = _SCENE_COLOURS[np.clip(ids, 0, len(_SCENE_COLOURS) - 1)]
+    shade = (0.35 + 0.65 * np.clip(cos_incidence[r0:r1, c0:c1], 0.0, 1.0))[..., None]
+    img = np.where((ids >= 0)[..., None], colour * shade, 1.0)
     img = (np.clip(img, 0.0, 1.0) ** (1 / 2.2) * 255).astype(np.uint8)
-    cols = np.round(np.asarray(uv)[:, 0]).astype(int)
-    rows = np.round(np.asarray(uv)[:, 1]).astype(int)
+    k = max(1, -(-min_size // max(img.shape[:2])))
+    img = np.repeat(np.repeat(img, k, axis=0), k, axis=1)
+    cols = np.round((np.asarray(uv)[:, 0] - c0 + 0.5) * k - 0.5).astype(int)
+    rows = np.round((np.asarray(uv)[:, 1] - r0 + 0.5) * k - 0.5).astype(int)
     for dr in range(-(dot_px // 2), dot_px - dot_px // 2):
         for dc in range(-(dot_px // 2), dot_px - dot_px // 2):
             r, c = rows + dr, cols + dc
-            ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+            ok = (r >= 0) & (r < img.shape[0]) & (c >= 0) & (c < img.shape[1])
             img[r[ok], c[ok]] = dot_colour
-    rs, cs = np.nonzero(mesh_id == object_id)
-    if len(rs) == 0:
-        return img
-    r0, r1 = max(rs.min() - margin, 0), min(rs.max() + margin + 1, h)
-    c0, c1 = max(cs.min() - margin, 0), min(cs.max() + margin + 1, w)
-    return img[r0:r1, c0:c1]
+    return img

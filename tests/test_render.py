@@ -145,3 +145,20 @@ def test_contact_sheet_errors(tmp_path, box, sphere):
         contact_sheet([broken], tmp_path / "broken.png")
     assert not (tmp_path / "broken.png").exists()
     assert not list(tmp_path.rglob("*.part"))
+
+
+def test_cloud_overlay_crops_enlarges_and_draws_points():
+    from grasp_bench.render import cloud_overlay
+
+    ids = np.full((48, 64), 0)
+    ids[20:30, 30:40] = 1
+    cos = np.full((48, 64), 0.8)
+    uv = np.array([[35.0, 25.0]])
+    img = cloud_overlay(cos, ids, uv, margin=2, min_size=140)
+    assert img.dtype == np.uint8 and max(img.shape[:2]) >= 140
+    red = (img[..., 0] > 200) & (img[..., 1] < 60)
+    assert red.any()
+    rows, cols = np.nonzero(red)
+    # The point sits in the middle of the crop (object at 20..30 x 30..40, margin 2).
+    assert abs(cols.mean() / img.shape[1] - 0.5) < 0.1
+    assert abs(rows.mean() / img.shape[0] - 0.5) < 0.1
