@@ -18,6 +18,7 @@ from .config import config_hash, load_preset
 from .errors import ConfigError, GraspBenchError
 from .preprocess import PreprocessConfig, Processed, run
 from .scene import Placement, SceneConfig, place_object, posed_mesh, static_meshes
+from .seeds import seed_for
 
 if TYPE_CHECKING:
     from .catalogue import Catalogue
@@ -39,10 +40,7 @@ def load_capture_config(name_or_path: str | Path = "default") -> CaptureConfig:
 
 def capture_seed(master_seed: int, name: str, index: int) -> np.random.SeedSequence:
     """The seed of capture ``index`` of object ``name``: keyed by identity, never by order."""
-    import hashlib
-
-    key = int.from_bytes(hashlib.sha256(name.encode()).digest()[:8], "little")
-    return np.random.SeedSequence(master_seed, spawn_key=(key, index))
+    return seed_for(master_seed, name, index)
 
 
 @dataclass(frozen=True)

@@ -26,6 +26,7 @@ from .classes import CLASSES, class_id
 from .config import config_hash, from_dict, load_toml, to_dict
 from .errors import BadMeshError, ConfigError, GraspBenchError
 from .logs import get_logger, progress
+from .seeds import seed_for
 
 if TYPE_CHECKING:
     import trimesh
@@ -239,8 +240,7 @@ def load_recipe(path: str | Path) -> CatalogueConfig:
 
 def object_seed(master_seed: int, name: str) -> np.random.SeedSequence:
     """The seed sequence of one object, keyed by its name only (never by build order)."""
-    key = int.from_bytes(hashlib.sha256(name.encode()).digest()[:8], "little")
-    return np.random.SeedSequence(master_seed, spawn_key=(key,))
+    return seed_for(master_seed, name)
 
 
 def sample_parameters(ranges: Mapping[str, tuple[float, float]], rng: np.random.Generator
