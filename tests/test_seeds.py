@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+
 import numpy as np
 
 from grasp_bench.seeds import name_key, seed_for
@@ -18,5 +20,4 @@ def test_seeds_are_pinned():
     # Changing these changes every published catalogue and dataset: bump versions if you must.
     assert int(seed_for(2023, "mug_01").generate_state(1)[0]) == 566977821
     assert int(seed_for(7, "can_01", 3).generate_state(1)[0]) == 1955978799
-    assert name_key("mug_01") == int.from_bytes(
-        __import__("hashlib").sha256(b"mug_01").digest()[:8], "little")
+    assert name_key("mug_01") == int.from_bytes(hashlib.sha256(b"mug_01").digest()[:8], "little")
