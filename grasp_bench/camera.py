@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .config import require
 from .errors import ConfigError
 
 
@@ -45,6 +46,15 @@ class NoiseConfig:
     edge_jump: float = 0.02
     edge_dropout: float = 0.5
 
+    def __post_init__(self) -> None:
+        require(min(self.axial_a, self.axial_b, self.axial_angle, self.lateral_px) >= 0,
+                "noise sigmas must be >= 0")
+        require(self.subpixel >= 1 and self.baseline > 0, "need subpixel >= 1 and baseline > 0")
+        require(0 <= self.grazing_start < self.grazing_end <= 90,
+                "need 0 <= grazing_start < grazing_end <= 90 (degrees)")
+        require(0 <= self.edge_dropout <= 1 and self.edge_jump > 0,
+                "need 0 <= edge_dropout <= 1 and edge_jump > 0")
+
 
 @dataclass(frozen=True)
 class CameraConfig:
@@ -64,6 +74,11 @@ class CameraConfig:
     min_range: float = 0.5
     max_range: float = 4.0
     noise: NoiseConfig = NoiseConfig()
+
+    def __post_init__(self) -> None:
+        require(self.width >= 1 and self.height >= 1, "camera width and height must be >= 1")
+        require(self.fx > 0 and self.fy > 0, "camera fx and fy must be > 0")
+        require(0 < self.min_range < self.max_range, "need 0 < min_range < max_range")
 
     def intrinsics(self) -> np.ndarray:
         """(3, 3) pinhole matrix K."""

@@ -101,8 +101,10 @@ def _read_json(path: str | Path, what: str) -> dict[str, Any]:
         data = json.loads(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"{path}: {what} file not found") from None
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{path}: {what} is not valid JSON ({exc.msg})") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: {what} is not valid JSON ({exc})") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: {what} cannot be read ({exc.strerror})") from None
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: {what} must be a JSON object")
     return data
@@ -118,7 +120,8 @@ def read_pose(path: str | Path) -> np.ndarray:
     if m.shape != (4, 4) or not np.isfinite(m).all():
         raise ConfigError(f"{path}: camera pose must be a finite 4x4 matrix, found {m.shape}")
     r = m[:3, :3]
-    if not np.allclose(r @ r.T, np.eye(3), atol=1e-4) or not np.allclose(m[3], [0, 0, 0, 1]):
+    if (not np.allclose(r @ r.T, np.eye(3), atol=1e-4) or np.linalg.det(r) <= 0
+            or not np.allclose(m[3], [0, 0, 0, 1])):
         raise ConfigError(f"{path}: camera pose is not a rigid transform (check its rotation)")
     return m
 
@@ -178,6 +181,10 @@ def read_depth_png(path: str | Path, intrinsics: str | Path, cfg: CameraConfig,
         raise ConfigError(
             f"{intrinsics}: needs fx, fy, cx, cy, width, height (and depth_scale), {exc}"
         ) from None
+    if not (fx > 0 and fy > 0 and np.isfinite([cx, cy]).all() and width >= 1 and height >= 1
+            and scale > 0 and np.isfinite([fx, fy, scale]).all()):
+        raise ConfigError(f"{intrinsics}: need fx, fy > 0, finite cx, cy, width and height "
+                          f">= 1 and depth_scale > 0")
     try:
         with Image.open(path) as img:
             depth = np.asarray(img)
@@ -197,10 +204,12 @@ def read_depth_png(path: str | Path, intrinsics: str | Path, cfg: CameraConfig,
         raise ConfigError(f"{path}: depth image has no valid pixel (all zero)")
     median = float(np.median(valid))
     if not 0.3 <= median <= 6.0:
-        guess = 0.3 / (median / scale) if median < 0.3 else 6.0 / (median / scale)
+        # The power of ten that puts the median nearest the middle of the Kinect's range.
+        raw_median = median / scale
+        guess = 10.0 ** np.round(np.log10(1.5 / raw_median))
         raise ConfigError(
             f"{path}: median depth {median:.3g} m with depth_scale {scale:g} is outside "
-            f"0.3-6 m; the depth is in another unit (try depth_scale near {guess:.1g})"
+            f"0.3-6 m; the depth is in another unit (try depth_scale = {guess:g})"
         )
     cam = dataclasses.replace(cfg, width=width, height=height, fx=fx, fy=fy, cx=cx, cy=cy)
     pts, _ = depth_to_points(metres, cam, pose if pose is not None else camera_pose(cam))
@@ -233,13 +242,22 @@ def write_outputs(out: str | Path, processed: Processed, meta: dict[str, Any], *
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise GraspBenchError(f"{out}: cannot create the output folder ({exc.strerror})") from None
+    text = json.dumps(meta, indent=1, allow_nan=False) + "\n"
+    written = {"capture.json"}
     if processed.points is not None and processed.normals is not None:
         write_atomic(out / "cloud.ply", _ply_bytes(processed.points, processed.normals))
+        written.add("cloud.ply")
     if depth is not None:
         write_atomic(out / "depth.png", depth_png_bytes(depth))
+        written.add("depth.png")
     if picture is not None:
         save_png(picture, out / "view.png")
-    write_atomic(out / "capture.json", json.dumps(meta, indent=1) + "\n")
+        written.add("view.png")
+    # Files an earlier capture left here would be taken for this one's: remove them.
+    for stale in ("cloud.ply", "depth.png", "view.png"):
+        if stale not in written and (out / stale).exists():
+            (out / stale).unlink()
+    write_atomic(out / "capture.json", text)
     return out
 
 
@@ -272,7 +290,8 @@ def capture_meta(cap: Capture | None, processed: Processed, cfg: CaptureConfig,
             object=cap.name,
             object_pose=cap.placement.pose.tolist(),
             settled=cap.placement.settled,
-            settle_time=cap.placement.settle_time,
+            settle_time=(cap.placement.settle_time if np.isfinite(cap.placement.settle_time)
+                         else None),
             camera_pose=cap.camera_pose.tolist(),
             arm_bases=[list(b) for b in cfg.scene.arm_bases],
             timings=cap.timings,

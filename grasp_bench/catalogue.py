@@ -13,6 +13,7 @@ import difflib
 import hashlib
 import json
 import os
+import re
 from collections.abc import Iterable, Mapping, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -40,6 +41,19 @@ MANIFEST_VERSION = 1
 DEFAULT_CATALOGUE = Path(__file__).resolve().parent.parent / "object_meshes"
 
 SETS = ("catalogue", "novel", "imported")
+
+#: What an object name may be: it names files, so no separators and no leading dot.
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9_][A-Za-z0-9_.-]{0,99}$")
+
+
+def check_name(name: str, where: str) -> str:
+    """Return ``name`` if it is a valid object name, else raise ConfigError."""
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise ConfigError(
+            f"{where}: object name {name!r} is not allowed; use letters, digits, '_', '-' "
+            "and '.', starting with a letter, digit or '_'"
+        )
+    return name
 
 
 def default_catalogue_dir() -> Path:
@@ -143,8 +157,12 @@ class Catalogue:
             )
         try:
             data = json.loads(path.read_text())
-        except json.JSONDecodeError as exc:
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
             raise ConfigError(f"{path}: not valid JSON ({exc})") from None
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot be read ({exc.strerror})") from None
+        if not isinstance(data, dict) or not isinstance(data.get("objects", []), list):
+            raise ConfigError(f"{path}: expected a JSON object with an 'objects' list")
         if data.get("format") != MANIFEST_FORMAT:
             raise ConfigError(
                 f"{path}: format is {data.get('format')!r}, expected {MANIFEST_FORMAT!r}"
@@ -189,7 +207,14 @@ class Catalogue:
         path = self.mesh_path(name)
         if not path.exists():
             raise ConfigError(f"{path}: mesh file missing from the catalogue")
-        return trimesh.load(str(path), force="mesh", process=False)
+        try:
+            mesh = trimesh.load(str(path), force="mesh", process=False)
+        except Exception as exc:  # trimesh raises many types for corrupt files
+            raise BadMeshError(f"{path}: cannot be read ({type(exc).__name__}: {exc}); "
+                               "rebuild or re-import the catalogue") from None
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise BadMeshError(f"{path}: holds no triangles; rebuild or re-import it")
+        return mesh
 
     def verify(self) -> list[str]:
         """Check every file against its manifest sha256; return one line per mismatch."""
@@ -207,6 +232,9 @@ class Catalogue:
 
 
 def _entry_from_json(row: Mapping[str, Any], where: Path) -> ObjectEntry:
+    if not isinstance(row, Mapping):
+        raise ConfigError(f"{where}: an object row is not a JSON object")
+    check_name(row.get("name", ""), str(where))
     try:
         row = dict(row)
         row["extents"] = tuple(row["extents"])
@@ -388,13 +416,6 @@ def _write_catalogue(out: Path, built: Sequence[_Built], cfg: CatalogueConfig | 
     for b in built:
         write_atomic(out / "meshes" / f"{b.entry.name}.ply", b.mesh_bytes)
         write_atomic(out / "collision" / f"{b.entry.name}.obj", b.collision_text)
-    # Files of objects an earlier build made and this one does not are stale: remove them, so
-    # the folder holds exactly what its manifest lists.
-    keep = {b.entry.name for b in built}
-    for sub, ext in (("meshes", ".ply"), ("collision", ".obj")):
-        for path in sorted((out / sub).glob(f"*{ext}")):
-            if path.stem not in keep:
-                path.unlink()
     meta: dict[str, Any] = {
         "format": MANIFEST_FORMAT,
         "format_version": MANIFEST_VERSION,
@@ -414,6 +435,13 @@ def _write_catalogue(out: Path, built: Sequence[_Built], cfg: CatalogueConfig | 
     write_atomic(out / "manifest.json", json.dumps(doc, indent=1) + "\n")
     if recipe_text is not None:
         write_atomic(out / "recipe.toml", recipe_text)
+    # Files of objects an earlier build made and this one does not are stale: remove them
+    # (after the new manifest is in place), so the folder holds what its manifest lists.
+    keep = {b.entry.name for b in built}
+    for sub, ext in (("meshes", ".ply"), ("collision", ".obj")):
+        for path in sorted((out / sub).glob(f"*{ext}")):
+            if path.stem not in keep:
+                path.unlink()
     return Catalogue(out, entries, meta)
 
 
@@ -474,6 +502,11 @@ def read_import_manifest(path: str | Path) -> list[ImportSpec]:
             raise ConfigError(f"{path}: objects[{i}] needs both 'file' and 'class'")
         spec = from_dict(ImportSpec, row, f"{path}: objects[{i}]")
         class_id(spec.class_name)
+        if spec.name:
+            check_name(spec.name, f"{path}: objects[{i}]")
+        if not spec.scale > 0 or spec.density < 0:
+            raise ConfigError(f"{path}: objects[{i}] needs scale > 0 and density >= 0 "
+                              f"(0 = the class density), found {spec.scale}, {spec.density}")
         specs.append(spec)
     return specs
 
@@ -498,6 +531,13 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
             f"{manifest}: missing import manifest; write one with an [[objects]] table per "
             "mesh giving file = \"...\" and class = \"...\" (see README)"
         )
+    out = Path(out)
+    if (out / "manifest.json").exists():
+        raise ConfigError(
+            f"{out}: already holds a catalogue (manifest.json); import into a new folder"
+        )
+    if not scale > 0:
+        raise ConfigError(f"scale must be positive, found {scale}")
     specs = read_import_manifest(manifest)
     if cfg is None:
         # Densities and friction of the published recipe, so imports weigh like its objects.
@@ -509,6 +549,9 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
     for spec in progress(specs, desc="importing meshes", unit="mesh"):
         name = spec.name or Path(spec.file).stem
         try:
+            if not NAME_PATTERN.match(name):
+                raise BadMeshError(f"file name gives object name {name!r}, which is not "
+                                   "allowed; set name = \"...\" in the manifest")
             if name in names:
                 raise BadMeshError(f"duplicate object name {name!r}")
             mesh = meshes.load_mesh_file(folder / spec.file)
@@ -528,7 +571,9 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
             continue
         names.add(name)
         built.append(b)
-    cat = _write_catalogue(Path(out), built, None, None,
+    if not built:
+        return ImportReport(Catalogue(out, [], {}), tuple(failures))
+    cat = _write_catalogue(out, built, None, None,
                            extra_meta={"name": f"imported:{folder.name}",
                                        "imported_from": str(folder)})
     return ImportReport(cat, tuple(failures))

@@ -183,8 +183,6 @@ def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
     """Import a folder of OBJ/STL/PLY/GLB meshes mapped to classes by a small manifest."""
     from .catalogue import import_meshes
 
-    if not scale > 0:
-        raise GraspBenchError(f"--scale must be positive, found {scale}")
     report = import_meshes(folder, out, manifest=manifest, scale=scale)
     if as_json:
         _emit_json({"imported": [e.name for e in report.catalogue.entries],
@@ -201,7 +199,8 @@ def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
 @main.command("capture")
 @click.argument("name", required=False)
 @catalogue_option
-@click.option("--seed", type=int, default=0, show_default=True, help="Seed of the capture.")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Seed of the capture.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Folder for cloud.ply, depth.png, view.png and capture.json.")
 @click.option("--config", "config", default="default", show_default=True,
@@ -233,7 +232,7 @@ def capture_cmd(name: str | None, catalogue_dir: Path | None, seed: int, out: Pa
             pose_used = pose
         else:
             raw = cap.read_cloud_file(real, pose)
-            pose_used = None
+            pose_used = pose
         processed = cap.process_real(raw, cfg, seed, pose_used)
         meta = cap.capture_meta(None, processed, cfg, {"source": str(real), "seed": seed})
         cap.write_outputs(out, processed, meta)

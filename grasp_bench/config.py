@@ -38,8 +38,10 @@ def load_toml(path: str | Path) -> dict[str, Any]:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise ConfigError(f"{path}: no such file") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
 
 
 def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "config") -> T:
@@ -64,7 +66,7 @@ def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "config") -> T
         kwargs[name] = _convert(hints[name], value, f"{where}.{name}")
     try:
         return cls(**kwargs)
-    except TypeError as exc:
+    except (TypeError, ValueError) as exc:
         raise ConfigError(f"{where}: {exc}") from None
 
 
@@ -104,6 +106,8 @@ def _convert(tp: Any, value: Any, where: str) -> Any:
     if tp is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ConfigError(f"{where}: expected a number, found {value!r}")
+        if value != value or value in (float("inf"), float("-inf")):
+            raise ConfigError(f"{where}: expected a finite number, found {value!r}")
         return float(value)
     if tp is int:
         if isinstance(value, bool) or not isinstance(value, int):
@@ -137,14 +141,23 @@ def config_hash(cfg: Any) -> str:
     return hashlib.sha256(canonical_json(cfg).encode()).hexdigest()
 
 
+def require(ok: bool, message: str) -> None:
+    """For a config's ``__post_init__``: raise ValueError(message) unless ``ok``."""
+    if not ok:
+        raise ValueError(message)
+
+
 def load_preset(cls: type[T], name_or_path: str | Path, kind: str) -> T:
     """Load ``cls`` from a shipped preset ``presets/{kind}-{name}.toml`` or from a TOML path.
 
-    An unknown preset name is an error that lists the shipped ones.
+    An unknown preset name is an error that lists the shipped ones. Configs check their own
+    values in ``__post_init__`` (raising ValueError, reported as a ConfigError).
     """
-    candidate = Path(name_or_path)
-    if candidate.suffix == ".toml" or candidate.exists():
-        return from_dict(cls, load_toml(candidate), str(candidate))
+    text = str(name_or_path)
+    # A path only when it looks like one: a folder called "default" in the working directory
+    # must not shadow the preset of that name.
+    if text.endswith(".toml") or "/" in text or "\\" in text:
+        return from_dict(cls, load_toml(text), text)
     path = PRESET_DIR / f"{kind}-{name_or_path}.toml"
     if not path.exists():
         valid = sorted(p.stem[len(kind) + 1 :] for p in PRESET_DIR.glob(f"{kind}-*.toml"))

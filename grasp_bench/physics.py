@@ -13,7 +13,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import MissingDependencyError
+from .errors import ConfigError, MissingDependencyError
 from .transforms import (
     from_xyzw,
     matrix_to_quat,
@@ -98,13 +98,21 @@ class Simulator:
 
         ``position`` and ``quaternion_wxyz`` place the object frame (not the centre of mass)
         in the world. The inertial frame sits at the entry's centre of mass; ``inertia`` is
-        (principal moments (3,) kg m^2, principal axes (3, 3) as columns) in the object frame,
-        computed from the true mesh when None is given.
+        (principal moments (3,) kg m^2, principal axes (3, 3) as columns) in the object frame
+        (see mesh_inertia); when None, a solid of the entry's extents is assumed, with equal
+        moments mass * mean(extents^2) / 12.
         """
         p, c = self.p, self.client
-        col = p.createCollisionShape(p.GEOM_MESH, fileName=str(collision_file), physicsClientId=c)
+        if not Path(collision_file).is_file():
+            raise ConfigError(f"{collision_file}: collision shape missing from the catalogue")
+        try:
+            col = p.createCollisionShape(p.GEOM_MESH, fileName=str(collision_file),
+                                         physicsClientId=c)
+        except p.error:
+            col = -1
         if col < 0:
-            raise MissingDependencyError(f"{collision_file}: pybullet could not load it")
+            raise ConfigError(f"{collision_file}: pybullet cannot load this collision shape; "
+                              "rebuild or re-import the catalogue")
         if inertia is None:
             moments = np.full(3, entry.mass * float(np.mean(np.square(entry.extents))) / 12.0)
             axes = np.eye(3)

@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from .config import require
 from .errors import ConfigError
 
 
@@ -44,6 +45,17 @@ class PreprocessConfig:
     #: Voting subsets for test-time classification.
     n_subsets: int = 7
 
+    def __post_init__(self) -> None:
+        require(self.ransac_iterations >= 1 and self.ransac_sample >= 3,
+                "need ransac_iterations >= 1 and ransac_sample >= 3")
+        require(self.plane_threshold > 0 and self.radius > 0 and self.local_radius > 0,
+                "plane_threshold, radius and local_radius must be > 0")
+        require(self.min_neighbours >= 0 and self.local_neighbours >= 0,
+                "neighbour counts must be >= 0")
+        require(1 <= self.min_points <= self.n_points, "need 1 <= min_points <= n_points")
+        require(self.n_subsets >= 1 and self.normal_neighbours >= 3 and self.poisson_depth >= 1,
+                "need n_subsets >= 1, normal_neighbours >= 3 and poisson_depth >= 1")
+
 
 def _o3d() -> Any:
     import importlib
@@ -69,6 +81,8 @@ def fit_plane(points: np.ndarray, cfg: PreprocessConfig, rng: np.random.Generato
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     norm = np.linalg.norm(normals, axis=1)
     ok = norm > 1e-12
+    if not ok.any():
+        raise ConfigError(f"cannot fit a plane: the {len(pts)} points coincide or are collinear")
     normals = normals[ok] / norm[ok, None]
     d = -np.einsum("ij,ij->i", normals, tri[ok, 0])
     dist = np.abs(sample @ normals.T + d)

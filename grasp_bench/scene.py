@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .config import require
 from .transforms import random_quaternion
 
 if TYPE_CHECKING:
@@ -22,8 +23,9 @@ if TYPE_CHECKING:
 class SceneConfig:
     """Where objects are spawned and what stands around them (metres, world frame).
 
-    The object's footprint (its horizontal radius r) is kept in view: its centre is drawn
-    from x in ``spawn_x`` and y in ``spawn_y`` + r. The camera's view meets the table from
+    The object is kept in view: its centre is drawn from x in ``spawn_x`` and y in
+    ``spawn_y`` + r, r the radius of the sphere about its centre of mass that holds it (it may
+    come to rest on any side). The camera's view meets the table from
     y = 0.28 m, where each object covers the most pixels: small objects (a 5 cm ball, a fork
     seen edge-on) give the 800 points preprocessing needs only this close.
     """
@@ -46,6 +48,15 @@ class SceneConfig:
     table_x: tuple[float, float] = (-1.0, 1.0)
     table_y: tuple[float, float] = (-0.5, 2.5)
 
+    def __post_init__(self) -> None:
+        for name in ("spawn_x", "spawn_y", "table_x", "table_y"):
+            lo, hi = getattr(self, name)
+            require(lo <= hi, f"{name} must be (low, high) with low <= high")
+        require(self.drop_height >= 0 and self.settle_time > 0,
+                "need drop_height >= 0 and settle_time > 0")
+        require(min(self.basket_size) > 2 * self.basket_wall > 0,
+                "basket walls must be thinner than half the basket")
+
 
 @dataclass(frozen=True)
 class Placement:
@@ -66,7 +77,9 @@ def place_object(catalogue: Catalogue, name: str, cfg: SceneConfig, rng: np.rand
     from .physics import drop_object
 
     mesh = catalogue.mesh(name)
-    radius = float(np.linalg.norm(np.asarray(mesh.vertices)[:, :2], axis=1).max())
+    # The object may come to rest on any side, so keep the whole sphere it sweeps in view.
+    com = np.asarray(catalogue.entry(name).center_mass)
+    radius = float(np.linalg.norm(np.asarray(mesh.vertices) - com, axis=1).max())
     q = random_quaternion(rng)
     xy = np.array([rng.uniform(*cfg.spawn_x), rng.uniform(*cfg.spawn_y) + radius])
     result = drop_object(catalogue, name, xy, q, height=cfg.drop_height,

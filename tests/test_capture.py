@@ -127,3 +127,38 @@ def test_capture_cli_writes_cloud_depth_and_picture(catalogue, tmp_path):
     bad = CliRunner().invoke(main, ["capture", "--real", str(tmp_path / "missing.ply"),
                                     "--out", str(tmp_path / "r2")])
     assert bad.exit_code == 2 and bad.stderr.startswith("error: ")
+
+
+def test_pose_files_must_be_rigid(tmp_path):
+    from grasp_bench.capture import read_pose
+
+    path = tmp_path / "pose.json"
+    path.write_text(json.dumps({"matrix": np.diag([-1.0, 1.0, 1.0, 1.0]).tolist()}))
+    with pytest.raises(ConfigError, match="not a rigid transform"):
+        read_pose(path)
+    path.write_bytes(b"\xff\xfe")
+    with pytest.raises(ConfigError, match="not valid JSON"):
+        read_pose(path)
+
+
+def test_degenerate_real_cloud_is_a_clear_error(tmp_path):
+    path = tmp_path / "same.ply"
+    o3d.io.write_point_cloud(str(path), o3d.geometry.PointCloud(
+        o3d.utility.Vector3dVector(np.tile([[0.1, 0.5, 0.02]], (2000, 1)))))
+    with pytest.raises(ConfigError, match="coincide or are collinear"):
+        process_real(read_cloud_file(path), CFG, seed=0)
+
+
+def test_a_discarded_capture_leaves_no_stale_cloud(tmp_path):
+    out = tmp_path / "o"
+    assert CliRunner().invoke(main, ["capture", "can_01", "--out", str(out)]).exit_code == 0
+    strict = tmp_path / "strict.toml"
+    strict.write_text("[preprocess]\nmin_points = 1024\nn_points = 1024\n"
+                      "[scene]\nspawn_x = [5.0, 5.0]\n")  # the object is out of view
+    result = CliRunner().invoke(main, ["capture", "can_01", "--out", str(out),
+                                       "--config", str(strict)])
+    assert result.exit_code == 1 and "discarded" in result.stdout
+    assert not (out / "cloud.ply").exists()
+    assert json.loads((out / "capture.json").read_text())["discarded"]
+    bad = CliRunner().invoke(main, ["capture", "can_01", "--seed", "-1", "--out", str(out)])
+    assert bad.exit_code == 2

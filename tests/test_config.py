@@ -78,3 +78,26 @@ def test_preset_from_path(tmp_path):
     path = tmp_path / "p.toml"
     path.write_text('name = "from-file"\n[inner]\nn = 7\n')
     assert load_preset(Outer, path, "widget") == Outer(name="from-file", inner=Inner(n=7))
+
+
+def test_non_finite_numbers_are_refused():
+    with pytest.raises(ConfigError, match="finite"):
+        from_dict(Inner, {"a": float("inf")})
+
+
+def test_a_folder_named_like_a_preset_does_not_shadow_it(tmp_path, monkeypatch):
+    from grasp_bench.capture import CaptureConfig, load_capture_config
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "default").mkdir()
+    assert isinstance(load_capture_config("default"), CaptureConfig)
+
+
+def test_config_values_are_checked():
+    from grasp_bench.camera import CameraConfig
+    from grasp_bench.preprocess import PreprocessConfig
+
+    with pytest.raises(ConfigError, match="fx and fy must be > 0"):
+        from_dict(CameraConfig, {"fx": 0.0})
+    with pytest.raises(ConfigError, match="min_points"):
+        from_dict(PreprocessConfig, {"min_points": 2000})

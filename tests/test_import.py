@@ -100,3 +100,27 @@ def test_import_manifest_with_unknown_class(tmp_path):
     (tmp_path / "manifest.toml").write_text('[[objects]]\nfile = "a.stl"\nclass = "spoon"\n')
     with pytest.raises(ConfigError, match="unknown class 'spoon'; valid classes are: bowl"):
         import_meshes(tmp_path, tmp_path / "out")
+
+
+def test_import_never_overwrites_a_catalogue(mixed_folder, tmp_path):
+    out = tmp_path / "out"
+    import_meshes(mixed_folder, out)
+    before = sorted(p.name for p in (out / "meshes").iterdir())
+    with pytest.raises(ConfigError, match="already holds a catalogue"):
+        import_meshes(mixed_folder, out)
+    assert sorted(p.name for p in (out / "meshes").iterdir()) == before
+
+
+def test_import_names_cannot_escape_the_folder(tmp_path):
+    (tmp_path / "manifest.toml").write_text(
+        '[[objects]]\nfile = "a.stl"\nclass = "box"\nname = "../../escaped"\n')
+    with pytest.raises(ConfigError, match="not allowed"):
+        import_meshes(tmp_path, tmp_path / "out")
+    assert not (tmp_path / "out").exists()
+
+
+def test_import_with_nothing_usable_writes_nothing(tmp_path):
+    (tmp_path / "empty.obj").write_bytes(b"")
+    (tmp_path / "manifest.toml").write_text('[[objects]]\nfile = "empty.obj"\nclass = "box"\n')
+    report = import_meshes(tmp_path, tmp_path / "out")
+    assert len(report.failures) == 1 and not (tmp_path / "out").exists()
