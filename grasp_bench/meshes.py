@@ -309,11 +309,17 @@ def write_atomic(path: str | Path, data: bytes | str) -> str:
     raw = data.encode() if isinstance(data, str) else data
     path.parent.mkdir(parents=True, exist_ok=True)
     part = path.with_name(path.name + ".part")
-    with part.open("wb") as fh:
-        fh.write(raw)
-        fh.flush()
-        os.fsync(fh.fileno())
-    part.replace(path)
+    try:
+        with part.open("wb") as fh:
+            fh.write(raw)
+            fh.flush()
+            os.fsync(fh.fileno())
+        part.replace(path)
+    except OSError as exc:
+        part.unlink(missing_ok=True)
+        from .errors import GraspBenchError
+
+        raise GraspBenchError(f"{path}: cannot be written ({exc.strerror or exc})") from None
     return hashlib.sha256(raw).hexdigest()
 
 
