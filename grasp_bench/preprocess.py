@@ -230,8 +230,10 @@ def top_up(points: np.ndarray, n: int, cfg: PreprocessConfig, rng: np.random.Gen
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(pts))
     pcd.normals = o3d.utility.Vector3dVector(
         estimate_normals(pts, cfg.normal_neighbours, camera_position))
-    mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
-        pcd, depth=cfg.poisson_depth, n_threads=1)
+    # PoissonRecon prints warnings ("bad average roots") to stdout on sparse clouds.
+    with o3d.utility.VerbosityContextManager(o3d.utility.VerbosityLevel.Error):
+        mesh, _ = o3d.geometry.TriangleMesh.create_from_point_cloud_poisson(
+            pcd, depth=cfg.poisson_depth, n_threads=1)
     lo, hi = pts.min(axis=0) - 0.005, pts.max(axis=0) + 0.005
     extra = np.zeros((0, 3))
     for factor in (2, 4, 8):
