@@ -224,8 +224,9 @@ def render_depth_tiny(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarra
     import tempfile
     from pathlib import Path
 
-    import pybullet as p
+    from .physics import pybullet_module
 
+    p = pybullet_module()
     pose = camera_pose(cfg) if pose is None else pose
     near, far = 0.05, cfg.max_range * 1.5
     client = p.connect(p.DIRECT)

@@ -7,6 +7,8 @@ verification and the scorer), so that what the labels promise is what the scorer
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -51,14 +53,41 @@ CONTACT_ERP = 0.8
 TABLE_FRICTION = 1.0
 
 
-def _pybullet() -> Any:
+def pybullet_module() -> Any:
+    """The pybullet module, imported without its start-up line.
+
+    pybullet's C code prints its build time to standard error when imported, which would
+    land among the command line's messages; standard error is pointed at /dev/null for the
+    import.
+    """
+    if "pybullet" in sys.modules:
+        return sys.modules["pybullet"]
+    sys.stderr.flush()
+    saved = os.dup(2)
     try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, 2)
+        os.close(devnull)
         import pybullet
     except ImportError:  # pragma: no cover - pybullet is a hard dependency
         raise MissingDependencyError(
             "pybullet is needed for physics: pip install pybullet"
         ) from None
+    finally:
+        _flush_c_stdio()
+        os.dup2(saved, 2)
+        os.close(saved)
     return pybullet
+
+
+def _flush_c_stdio() -> None:
+    """Flush the C library's stdio buffers, so nothing pybullet wrote waits past the import."""
+    import ctypes
+
+    try:
+        ctypes.CDLL(None).fflush(None)
+    except (OSError, AttributeError):  # pragma: no cover - no C library to flush
+        pass
 
 
 class Simulator:
@@ -69,7 +98,7 @@ class Simulator:
     """
 
     def __init__(self, time_step: float = TIME_STEP, gravity: float = -9.81):
-        self.p = _pybullet()
+        self.p = pybullet_module()
         self.client = self.p.connect(self.p.DIRECT)
         self.time_step = time_step
         self.p.setPhysicsEngineParameter(fixedTimeStep=time_step, deterministicOverlappingPairs=1,
