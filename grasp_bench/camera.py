@@ -59,12 +59,16 @@ class NoiseConfig:
 @dataclass(frozen=True)
 class CameraConfig:
     """The Kinect on the rig of the thesis: 0.80 m above the table, pitched down 0.8 rad,
-    looking along +y. Intrinsics are the common Kinect v1 calibration (640 x 480, f = 525)."""
+    looking along +y. Intrinsics are those of the Gazebo Kinect the thesis used: 640 x 480
+    with a 60 degree horizontal field of view, f = 320 / tan(30 deg) = 554.26 (a real Kinect
+    v1's common calibration is f = 525; set fx, fy for it). The narrower view puts about 11 %
+    more pixels on each object, which is what lets the smallest balls and padlocks reach the
+    800 points the chain needs (measured: benchmarks/capture_rates.py)."""
 
     width: int = 640
     height: int = 480
-    fx: float = 525.0
-    fy: float = 525.0
+    fx: float = 554.26
+    fy: float = 554.26
     cx: float = 319.5
     cy: float = 239.5
     #: Camera centre above the table (m), and its pitch below the horizon (rad).

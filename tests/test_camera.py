@@ -83,7 +83,7 @@ def test_depth_to_points_lands_on_the_table():
     render = C.render_depth([], cfg, table=((-1, 1), (-0.5, 2.5)))
     pts, pix = C.depth_to_points(C.add_noise(render, cfg, np.random.default_rng(0)), cfg)
     assert np.abs(pts[:, 2]).max() < 1e-4
-    assert pts[:, 1].min() == pytest.approx(0.8 / np.tan(0.8 + np.arctan(240.5 / 525)), abs=0.01)
+    assert pts[:, 1].min() == pytest.approx(0.8 / np.tan(0.8 + np.arctan(240.5 / cfg.fy)), abs=0.01)
     uv = C.project(pts, cfg)
     assert np.allclose(uv[:, ::-1], pix, atol=1e-3)
 
