@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .camera import CameraConfig, add_noise, camera_pose, depth_to_points, render_depth
-from .config import config_hash, load_preset
+from .config import config_hash, load_json, load_preset
 from .errors import ConfigError, GraspBenchError
 from .preprocess import PreprocessConfig, Processed, run
 from .scene import Placement, SceneConfig, place_object, posed_mesh, static_meshes
@@ -95,24 +95,9 @@ def capture(catalogue: Catalogue, name: str, cfg: CaptureConfig,
 # --------------------------------------------------------------------------- real captures
 
 
-def _read_json(path: str | Path, what: str) -> dict[str, Any]:
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: {what} file not found") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: {what} is not valid JSON ({exc})") from None
-    except OSError as exc:
-        raise ConfigError(f"{path}: {what} cannot be read ({exc.strerror})") from None
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path}: {what} must be a JSON object")
-    return data
-
-
 def read_pose(path: str | Path) -> np.ndarray:
     """A (4, 4) world-from-camera pose from JSON: ``{"matrix": [[...] x 4]}``."""
-    data = _read_json(path, "camera pose")
+    data = load_json(path, "camera pose file")
     try:
         m = np.asarray(data["matrix"], dtype=np.float64)
     except (KeyError, TypeError, ValueError):
@@ -172,7 +157,7 @@ def read_depth_png(path: str | Path, intrinsics: str | Path, cfg: CameraConfig,
     from PIL import Image, UnidentifiedImageError
 
     path = Path(path)
-    k = _read_json(intrinsics, "intrinsics")
+    k = load_json(intrinsics, "intrinsics file")
     try:
         fx, fy, cx, cy = (float(k[n]) for n in ("fx", "fy", "cx", "cy"))
         width, height = int(k["width"]), int(k["height"])

@@ -24,7 +24,7 @@ import numpy as np
 
 from . import __version__
 from .classes import CLASSES, class_id
-from .config import config_hash, from_dict, load_toml, to_dict
+from .config import config_hash, from_dict, load_json, load_toml, to_dict
 from .errors import BadMeshError, ConfigError, GraspBenchError
 from .logs import get_logger, progress
 from .seeds import seed_for
@@ -155,13 +155,8 @@ class Catalogue:
                 f"{root}: no catalogue here (missing manifest.json); build one with "
                 "'grasp-bench objects build --out DIR' or pass --catalogue DIR"
             )
-        try:
-            data = json.loads(path.read_text())
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"{path}: not valid JSON ({exc})") from None
-        except OSError as exc:
-            raise ConfigError(f"{path}: cannot be read ({exc.strerror})") from None
-        if not isinstance(data, dict) or not isinstance(data.get("objects", []), list):
+        data = load_json(path, "catalogue manifest")
+        if not isinstance(data.get("objects", []), list):
             raise ConfigError(f"{path}: expected a JSON object with an 'objects' list")
         if data.get("format") != MANIFEST_FORMAT:
             raise ConfigError(

@@ -44,6 +44,25 @@ def load_toml(path: str | Path) -> dict[str, Any]:
         raise ConfigError(f"{path}: cannot be read ({exc.strerror or exc})") from None
 
 
+def load_json(path: str | Path, what: str = "file") -> dict[str, Any]:
+    """Read a JSON object from a file; a missing, unreadable or malformed file, or one that
+    holds something other than an object, is a one-line ConfigError naming ``what`` it is."""
+    import json
+
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: {what} not found") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: {what} is not valid JSON ({exc})") from None
+    except OSError as exc:
+        raise ConfigError(f"{path}: {what} cannot be read ({exc.strerror or exc})") from None
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: {what} must be a JSON object")
+    return data
+
+
 def from_dict(cls: type[T], data: Mapping[str, Any], where: str = "config") -> T:
     """Build the frozen dataclass ``cls`` from a mapping, checking keys and types.
 
