@@ -356,7 +356,8 @@ def depth_png_bytes(depth: np.ndarray) -> bytes:
 
     from PIL import Image
 
-    mm = np.clip(np.round(depth * 1000.0), 0, 65535).astype(np.uint16)
+    mm = np.clip(np.round(np.asarray(depth, dtype=np.float64) * 1000.0), 0, 65535)
+    mm = mm.astype(np.uint16)
     buf = io.BytesIO()
     Image.fromarray(mm).save(buf, format="PNG")
     return buf.getvalue()

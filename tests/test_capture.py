@@ -162,3 +162,32 @@ def test_a_discarded_capture_leaves_no_stale_cloud(tmp_path):
     assert json.loads((out / "capture.json").read_text())["discarded"]
     bad = CliRunner().invoke(main, ["capture", "can_01", "--seed", "-1", "--out", str(out)])
     assert bad.exit_code == 2
+
+
+def test_depth_png_capture_matches_the_in_memory_path(catalogue, tmp_path):
+    from grasp_bench.camera import depth_png_bytes, depth_to_points
+
+    cap = capture(catalogue, "can_03", CFG, capture_seed(9, "can_03", 0))
+    png = tmp_path / "depth.png"
+    png.write_bytes(depth_png_bytes(cap.depth))
+    cam = CFG.camera
+    intr = tmp_path / "k.json"
+    intr.write_text(json.dumps({"fx": cam.fx, "fy": cam.fy, "cx": cam.cx, "cy": cam.cy,
+                                "width": cam.width, "height": cam.height,
+                                "depth_scale": 0.001}))
+    pose = tmp_path / "pose.json"
+    pose.write_text(json.dumps({"matrix": cap.camera_pose.tolist()}))
+    raw, _ = read_depth_png(png, intr, cam, cap.camera_pose)
+    # In memory: the same depth, in whole millimetres as the PNG holds it.
+    mm = np.round(cap.depth.astype(np.float64) * 1000.0) * 0.001
+    expected, _ = depth_to_points(mm, cam, cap.camera_pose)
+    assert np.array_equal(raw, expected)
+    a = process_real(raw, CFG, seed=4, pose=cap.camera_pose)
+    b = process_real(expected, CFG, seed=4, pose=cap.camera_pose)
+    assert a.points is not None and a.points.tobytes() == b.points.tobytes()
+    result = CliRunner().invoke(main, ["capture", "--real", str(png), "--intrinsics", str(intr),
+                                       "--camera-pose", str(pose), "--seed", "4",
+                                       "--out", str(tmp_path / "out")])
+    assert result.exit_code == 0, result.output
+    cloud = o3d.io.read_point_cloud(str(tmp_path / "out" / "cloud.ply"))
+    assert np.allclose(np.asarray(cloud.points), a.points, atol=1e-6)
