@@ -340,13 +340,16 @@ def depth_to_points(depth: np.ndarray, cfg: CameraConfig, pose: np.ndarray | Non
         )
     pose = camera_pose(cfg) if pose is None else pose
     x, y = _base_rays(cfg.width, cfg.height, cfg.fx, cfg.fy, cfg.cx, cfg.cy)
-    rows, cols = np.nonzero(depth > 0)
-    z = depth[rows, cols].astype(np.float32)
+    flat = np.flatnonzero(depth.ravel() > 0)
+    z = depth.ravel()[flat].astype(np.float32)
+    xz, yz = x.ravel()[flat] * z, y.ravel()[flat] * z
     r = pose[:3, :3].astype(np.float32)
-    xz, yz = x[rows, cols] * z, y[rows, cols] * z
+    # Element-wise rather than a BLAS product: its kernels (and so its last bits) differ
+    # between CPUs, and a dataset must be the same bytes on every machine.
     pts = np.empty((len(z), 3), dtype=np.float32)
     for i in range(3):
         pts[:, i] = r[i, 0] * xz + r[i, 1] * yz + r[i, 2] * z + np.float32(pose[i, 3])
+    rows, cols = np.divmod(flat, cfg.width)
     return pts, np.stack([rows, cols], axis=1)
 
 
