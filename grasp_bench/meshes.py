@@ -66,7 +66,7 @@ def canonicalise(mesh: trimesh.Trimesh, quantum: float = QUANTUM) -> trimesh.Tri
 
     com = np.asarray(mesh.center_mass, dtype=np.float64)
     v = np.asarray(mesh.vertices, dtype=np.float64) - [com[0], com[1], mesh.bounds[0, 2]]
-    v = np.round(v / quantum) * quantum
+    v = quantise(v, quantum)
     v[:, 2] = np.maximum(v[:, 2], 0.0)
     v += 0.0  # turns -0.0 into 0.0, so equal meshes have equal bytes
     return trimesh.Trimesh(v, np.asarray(mesh.faces, dtype=np.int64), process=False)
