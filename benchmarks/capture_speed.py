@@ -15,7 +15,7 @@ from grasp_bench.catalogue import Catalogue
 
 def main(n: int = 60) -> None:
     cat = Catalogue.load()
-    cfg = load_capture_config()
+    cfg = load_capture_config(sys.argv[2] if len(sys.argv) > 2 else "default")
     names = [e.name for e in cat]
     capture(cat, names[0], cfg, 0)  # warm-up: imports, Open3D and pybullet start-up
     stages: dict[str, list[float]] = {"settle": [], "render": [], "noise": [], "preprocess": []}

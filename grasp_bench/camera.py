@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from . import kernels
 from .config import require
 from .errors import ConfigError
 
@@ -173,22 +174,12 @@ def render_depth(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarray | N
         y = y + rng.standard_normal((h, w), dtype=np.float32) * np.float32(n.lateral_px / cfg.fy)
     r = pose[:3, :3].astype(np.float32)
     eye = pose[:3, 3]
-    # World direction of each ray: R (x, y, 1); its length is that of (x, y, 1).
-    inv_norm = 1.0 / np.sqrt(x * x + y * y + np.float32(1.0))
     depth = np.full((h, w), np.inf, dtype=np.float32)
     cos = np.zeros((h, w), dtype=np.float32)
     gid = np.full((h, w), -1, dtype=np.int32)
     if table is not None:
-        dz = r[2, 0] * x + r[2, 1] * y + r[2, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(dz < 0, np.float32(-eye[2]) / dz, np.float32(np.inf))
-        px = np.float32(eye[0]) + t * (r[0, 0] * x + r[0, 1] * y + r[0, 2])
-        py = np.float32(eye[1]) + t * (r[1, 0] * x + r[1, 1] * y + r[1, 2])
         (x0, x1), (y0, y1) = table
-        on = (t < np.inf) & (px >= x0) & (px <= x1) & (py >= y0) & (py <= y1)
-        depth = np.where(on, t, depth)
-        cos = np.where(on, np.abs(dz) * inv_norm, cos)
-        gid = np.where(on, np.int32(0), gid)
+        kernels.table_hits(x, y, r, eye, np.array([x0, x1, y0, y1]), depth, cos, gid)
     windows = [_mesh_window(v, cfg, pose, 4) for v, _ in meshes]
     if any(win is not None for win in windows):
         o3d = _o3d()
@@ -202,17 +193,22 @@ def render_depth(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarray | N
                 r0, r1, c0, c1 = win
                 mask[r0:r1, c0:c1] = True
         rows, cols = np.nonzero(mask)
-        d_cam = np.stack([x[rows, cols], y[rows, cols], np.ones(len(rows), np.float32)], 1)
+        d_cam = np.stack([x[rows, cols], y[rows, cols]], 1)
         rays = np.empty((len(rows), 6), dtype=np.float32)
         rays[:, :3] = eye
-        rays[:, 3:] = d_cam @ r.T
+        for i in range(3):
+            rays[:, 3 + i] = r[i, 0] * d_cam[:, 0] + r[i, 1] * d_cam[:, 1] + r[i, 2]
         hit = scene.cast_rays(o3d.core.Tensor(rays))
         t_mesh = hit["t_hit"].numpy()
         closer = np.isfinite(t_mesh) & (t_mesh < depth[rows, cols])
         rr, cc = rows[closer], cols[closer]
         normals = hit["primitive_normals"].numpy()[closer]
         depth[rr, cc] = t_mesh[closer]
-        cos[rr, cc] = np.abs(np.einsum("ij,ij->i", normals, rays[closer, 3:])) * inv_norm[rr, cc]
+        d = rays[closer, 3:]
+        # Element-wise dot products: no BLAS, whose last bits differ between CPUs.
+        dot = normals[:, 0] * d[:, 0] + normals[:, 1] * d[:, 1] + normals[:, 2] * d[:, 2]
+        cos[rr, cc] = np.abs(dot) / np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1]
+                                            + d[:, 2] * d[:, 2])
         gid[rr, cc] = hit["geometry_ids"].numpy()[closer].astype(np.int32) + 1
     depth[~np.isfinite(depth)] = 0.0
     return Render(depth, cos, gid)
@@ -297,36 +293,18 @@ def add_noise(render: Render, cfg: CameraConfig, rng: np.random.Generator) -> np
     """The depth image (h, w, metres, float32) the Kinect would report for ``render``: axial
     noise, disparity quantisation, dropout at grazing angles and depth edges, and the range
     limits. With noise disabled only the range limits apply."""
-    depth = np.asarray(render.depth, dtype=np.float32)
+    depth = np.ascontiguousarray(render.depth, dtype=np.float32)
     n = cfg.noise
-    if n.enabled:
-        valid = depth > 0
-        theta = np.arccos(np.clip(render.cos_incidence, 0.0, 1.0)).astype(np.float32)
-        sigma = axial_sigma(depth, theta, n).astype(np.float32)
-        noisy = depth + rng.standard_normal(depth.shape, dtype=np.float32) * sigma
-        depth = np.where(valid, quantise_depth(np.maximum(noisy, np.float32(1e-3)), cfg),
-                         np.float32(0.0))
-        span = max(math.radians(n.grazing_end - n.grazing_start), 1e-9)
-        p_drop = np.clip((theta - np.float32(math.radians(n.grazing_start))) / np.float32(span),
-                         0.0, 1.0)
-        edge = _depth_edges(render.depth, n.edge_jump)
-        p_drop[edge] = 1.0 - (1.0 - p_drop[edge]) * (1.0 - n.edge_dropout)
-        depth[rng.random(depth.shape, dtype=np.float32) < p_drop] = 0.0
-    return np.where((depth >= cfg.min_range) & (depth <= cfg.max_range), depth,
-                    np.float32(0.0)).astype(np.float32)
-
-
-def _depth_edges(depth: np.ndarray, jump: float) -> np.ndarray:
-    """Pixels next to a neighbour (4-neighbourhood) more than ``jump`` metres nearer or farther
-    (both with a return); pixels without a return are never edges."""
-    valid = depth > 0
-    edge = np.zeros(depth.shape, dtype=bool)
-    for a, b in (((slice(1, None), slice(None)), (slice(None, -1), slice(None))),
-                 ((slice(None), slice(1, None)), (slice(None), slice(None, -1)))):
-        big = (np.abs(depth[a] - depth[b]) > jump) & valid[a] & valid[b]
-        edge[a] |= big
-        edge[b] |= big
-    return edge
+    if not n.enabled:
+        return kernels.range_limit(depth, cfg.min_range, cfg.max_range)
+    normal = rng.standard_normal(depth.shape, dtype=np.float32)
+    uniform = rng.random(depth.shape, dtype=np.float32)
+    params = np.array([n.axial_a, n.axial_b, n.axial_c, n.axial_angle,
+                       cfg.fx * n.baseline * n.subpixel, math.radians(n.grazing_start),
+                       max(math.radians(n.grazing_end - n.grazing_start), 1e-9), n.edge_jump,
+                       n.edge_dropout, cfg.min_range, cfg.max_range])
+    cos = np.ascontiguousarray(render.cos_incidence, dtype=np.float32)
+    return kernels.sensor_noise(depth, cos, normal, uniform, params)
 
 
 def depth_to_points(depth: np.ndarray, cfg: CameraConfig, pose: np.ndarray | None = None
@@ -340,15 +318,9 @@ def depth_to_points(depth: np.ndarray, cfg: CameraConfig, pose: np.ndarray | Non
         )
     pose = camera_pose(cfg) if pose is None else pose
     x, y = _base_rays(cfg.width, cfg.height, cfg.fx, cfg.fy, cfg.cx, cfg.cy)
-    flat = np.flatnonzero(depth.ravel() > 0)
-    z = depth.ravel()[flat].astype(np.float32)
-    xz, yz = x.ravel()[flat] * z, y.ravel()[flat] * z
-    r = pose[:3, :3].astype(np.float32)
-    # Element-wise rather than a BLAS product: its kernels (and so its last bits) differ
-    # between CPUs, and a dataset must be the same bytes on every machine.
-    pts = np.empty((len(z), 3), dtype=np.float32)
-    for i in range(3):
-        pts[:, i] = r[i, 0] * xz + r[i, 1] * yz + r[i, 2] * z + np.float32(pose[i, 3])
+    t = pose[:3, 3].astype(np.float32)
+    pts, flat = kernels.back_project(np.ascontiguousarray(depth, dtype=np.float32), x, y,
+                                     pose[:3, :3].astype(np.float32), t)
     rows, cols = np.divmod(flat, cfg.width)
     return pts, np.stack([rows, cols], axis=1)
 

@@ -203,8 +203,9 @@ def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
               help="Seed of the capture.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Folder for cloud.ply, depth.png, view.png and capture.json.")
-@click.option("--config", "config", default="default", show_default=True,
-              help="Capture preset name (default, noise-free) or a TOML file.")
+@click.option("--config", "config", default=None,
+              help="Capture preset name (default: the thesis' ideal Gazebo sensor; kinect: a "
+                   "real Kinect's noise, the default with --real) or a TOML file.")
 @click.option("--real", "real", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Run a real capture (PLY/PCD cloud or 16-bit depth PNG) through the chain.")
 @click.option("--intrinsics", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -215,12 +216,13 @@ def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
               help="JSON world-from-camera pose {\"matrix\": 4x4}, for clouds in the camera "
                    "frame and depth images (default: the rig's Kinect).")
 def capture_cmd(name: str | None, catalogue_dir: Path | None, seed: int, out: Path,
-                config: str, real: Path | None, intrinsics: Path | None,
+                config: str | None, real: Path | None, intrinsics: Path | None,
                 camera_pose_file: Path | None) -> None:
     """Capture catalogue object NAME with the simulated Kinect, or a real file with --real."""
     from . import capture as cap
 
-    cfg = cap.load_capture_config(config)
+    # Real depth is noisy: its default preprocessing is the Kinect preset's (4 mm table cut).
+    cfg = cap.load_capture_config(config or ("kinect" if real is not None else "default"))
     if real is not None:
         if name is not None:
             raise GraspBenchError("give either an object NAME or --real FILE, not both")

@@ -7,6 +7,7 @@ verification and the scorer), so that what the labels promise is what the scorer
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from dataclasses import dataclass
@@ -169,15 +170,18 @@ class Simulator:
         for _ in range(n):
             self.p.stepSimulation(physicsClientId=self.client)
 
+    def inertial_frame(self, body: int) -> np.ndarray:
+        """(4, 4) pose of the body's inertial frame (centre of mass, principal axes) in its
+        object frame."""
+        info = self.p.getDynamicsInfo(body, -1, physicsClientId=self.client)
+        return pose_matrix(np.asarray(info[3]), from_xyzw(np.asarray(info[4])))
+
     def object_pose(self, body: int) -> np.ndarray:
         """(4, 4) float64 transform of the body's object frame in the world."""
-        p, c = self.p, self.client
         # getBasePositionAndOrientation reports the inertial frame; undo its offset.
-        pos, orn = p.getBasePositionAndOrientation(body, physicsClientId=c)
+        pos, orn = self.p.getBasePositionAndOrientation(body, physicsClientId=self.client)
         world_com = pose_matrix(np.asarray(pos), from_xyzw(np.asarray(orn)))
-        info = p.getDynamicsInfo(body, -1, physicsClientId=c)
-        inertial = pose_matrix(np.asarray(info[3]), from_xyzw(np.asarray(info[4])))
-        return world_com @ np.linalg.inv(inertial)
+        return world_com @ np.linalg.inv(self.inertial_frame(body))
 
     def velocity(self, body: int) -> tuple[float, float]:
         """(linear speed m/s, angular speed rad/s) of the body."""
@@ -230,14 +234,25 @@ def drop_object(catalogue: Catalogue, name: str, xy: np.ndarray, quaternion: np.
     with Simulator(time_step) as sim:
         body = sim.add_object(entry, catalogue.collision_path(name), position, quaternion,
                               inertia=mesh_inertia(mesh, entry.mass))
+        # Hull vertices in the body's inertial frame, so that each step needs only the row of
+        # the body's rotation that gives world z (the full pose of every step cost 4x the
+        # physics itself).
+        inertial = sim.inertial_frame(body)
+        hull_com = (hull_v - inertial[:3, 3]) @ inertial[:3, :3]
+        p, client = sim.p, sim.client
         min_z = np.inf
         still = 0
         rest_step = None
         for i in range(steps):
-            sim.step()
-            pose = sim.object_pose(body)
-            min_z = min(min_z, float((hull_v @ pose[:3, :3].T + pose[:3, 3])[:, 2].min()))
-            lin, ang = sim.velocity(body)
+            p.stepSimulation(physicsClientId=client)
+            (_, _, pz), (qx, qy, qz, qw) = p.getBasePositionAndOrientation(
+                body, physicsClientId=client)
+            z_row = np.array([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw),
+                              1 - 2 * (qx * qx + qy * qy)])
+            min_z = min(min_z, pz + float((hull_com @ z_row).min()))
+            (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(body, physicsClientId=client)
+            lin = math.sqrt(vx * vx + vy * vy + vz * vz)
+            ang = math.sqrt(wx * wx + wy * wy + wz * wz)
             if lin < REST_LINEAR and ang < REST_ANGULAR:
                 still += 1
                 if still == hold and rest_step is None:

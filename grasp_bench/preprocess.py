@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from . import kernels
 from .config import require
 from .errors import ConfigError
 
@@ -84,11 +85,12 @@ def fit_plane(points: np.ndarray, cfg: PreprocessConfig, rng: np.random.Generato
     if not ok.any():
         raise ConfigError(f"cannot fit a plane: the {len(pts)} points coincide or are collinear")
     normals = normals[ok] / norm[ok, None]
-    d = -np.einsum("ij,ij->i", normals, tri[ok, 0])
-    dist = np.abs(sample @ normals.T + d)
-    score = (dist < cfg.plane_threshold).sum(axis=0)
+    p0 = tri[ok, 0]
+    d = -(normals[:, 0] * p0[:, 0] + normals[:, 1] * p0[:, 1] + normals[:, 2] * p0[:, 2])
+    score = kernels.plane_scores(np.ascontiguousarray(sample), normals, d, cfg.plane_threshold)
     best = int(np.argmax(score))
-    inliers = sample[dist[:, best] < cfg.plane_threshold]
+    dist = kernels.plane_distances(np.ascontiguousarray(sample), np.append(normals[best], d[best]))
+    inliers = sample[np.abs(dist) < cfg.plane_threshold]
     centre = inliers.mean(axis=0)
     normal = np.linalg.svd(inliers - centre, full_matrices=False)[2][2]
     plane = np.append(normal, -normal @ centre)
@@ -108,7 +110,7 @@ def remove_plane(points: np.ndarray, cfg: PreprocessConfig, rng: np.random.Gener
     more than 10 mm from the true surface.
     """
     plane = fit_plane(points, cfg, rng, toward=camera_position)
-    signed = np.asarray(points, dtype=np.float64) @ plane[:3] + plane[3]
+    signed = kernels.plane_distances(np.ascontiguousarray(points, dtype=np.float64), plane)
     return signed > cfg.plane_threshold, plane
 
 
@@ -167,16 +169,6 @@ def _block_sums(grid: np.ndarray, m: int) -> np.ndarray:
             + s(0, 0, n) + s(0, n, 0) + s(n, 0, 0) - s(0, 0, 0))
 
 
-def _has_neighbours(tree: Any, query: np.ndarray, radius: float, k: int) -> np.ndarray:
-    """Whether each query point (itself in the tree) has at least ``k`` others within
-    ``radius``: its (k + 1)-th nearest neighbour lies within the radius. For small k this is
-    cheaper than counting every neighbour (dense surfaces hold dozens within 8 mm)."""
-    if len(tree.data) <= k:
-        return np.zeros(len(query), dtype=bool)
-    dist, _ = tree.query(query, k=[k + 1], distance_upper_bound=radius * (1 + 1e-12))
-    return np.isfinite(dist[:, 0])
-
-
 def density_filter(points: np.ndarray, radius: float, min_neighbours: int) -> np.ndarray:
     """Mask of the points with at least ``min_neighbours`` others within ``radius`` metres,
     for a small radius: the local-density step we add to the thesis' chain.
@@ -188,12 +180,10 @@ def density_filter(points: np.ndarray, radius: float, min_neighbours: int) -> np
     1.6 mm apart at 0.85 m). Keeping this step lets the table threshold be low enough to keep
     thin objects such as cutlery.
     """
-    from scipy.spatial import cKDTree
-
-    pts = np.asarray(points, dtype=np.float64)
+    pts = np.ascontiguousarray(points, dtype=np.float64)
     if len(pts) == 0 or min_neighbours <= 0:
         return np.ones(len(pts), dtype=bool)
-    return _has_neighbours(cKDTree(pts), pts, radius, min_neighbours)
+    return kernels.has_neighbours(pts, radius, min_neighbours)
 
 
 def radius_filter_reference(points: np.ndarray, radius: float, min_neighbours: int

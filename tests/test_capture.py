@@ -22,12 +22,15 @@ from grasp_bench.errors import ConfigError
 from grasp_bench.scene import posed_mesh
 
 CFG = load_capture_config()
+KINECT = load_capture_config("kinect")
+PRESETS = pytest.mark.parametrize("cfg", [CFG, KINECT], ids=["default", "kinect"])
 
 
-def test_same_seed_same_bytes_other_seed_other_pose(catalogue):
-    a = capture(catalogue, "mug_01", CFG, capture_seed(1, "mug_01", 0))
-    b = capture(catalogue, "mug_01", CFG, capture_seed(1, "mug_01", 0))
-    c = capture(catalogue, "mug_01", CFG, capture_seed(1, "mug_01", 1))
+@PRESETS
+def test_same_seed_same_bytes_other_seed_other_pose(catalogue, cfg):
+    a = capture(catalogue, "mug_01", cfg, capture_seed(1, "mug_01", 0))
+    b = capture(catalogue, "mug_01", cfg, capture_seed(1, "mug_01", 0))
+    c = capture(catalogue, "mug_01", cfg, capture_seed(1, "mug_01", 1))
     assert a.processed.points is not None
     assert a.processed.points.tobytes() == b.processed.points.tobytes()
     assert a.depth.tobytes() == b.depth.tobytes()
@@ -43,13 +46,14 @@ def _far_fraction(catalogue, cap, limit=0.010):
     return (d > limit).sum(), len(d)
 
 
-def test_chain_keeps_the_object_and_only_the_object(catalogue):
+@PRESETS
+def test_chain_keeps_the_object_and_only_the_object(catalogue, cfg):
     # One object of every class (and a novel one): table, basket and outliers are gone.
     names = ["bowl_01", "can_01", "lying_can_01", "cuboid_01", "ball_02", "spatula_01",
              "vase_01", "hammer_01", "tissue_box"]
     far = total = 0
     for name in names:
-        cap = capture(catalogue, name, CFG, capture_seed(3, name, 0))
+        cap = capture(catalogue, name, cfg, capture_seed(3, name, 0))
         assert cap.processed.points is not None, (name, cap.processed.discarded)
         assert cap.processed.points.shape == (1024, 3)
         n_far, n = _far_fraction(catalogue, cap)
@@ -58,14 +62,14 @@ def test_chain_keeps_the_object_and_only_the_object(catalogue):
 
 
 def test_real_cloud_files_give_the_in_memory_result(catalogue, tmp_path):
-    cap = capture(catalogue, "can_02", CFG, capture_seed(5, "can_02", 0))
-    memory = process_real(cap.raw, CFG, seed=11)
+    cap = capture(catalogue, "can_02", KINECT, capture_seed(5, "can_02", 0))
+    memory = process_real(cap.raw, KINECT, seed=11)
     assert memory.points is not None
     pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(cap.raw.astype(np.float64)))
     for suffix in ("ply", "pcd"):
         path = tmp_path / f"cloud.{suffix}"
         assert o3d.io.write_point_cloud(str(path), pcd)
-        from_file = process_real(read_cloud_file(path), CFG, seed=11)
+        from_file = process_real(read_cloud_file(path), KINECT, seed=11)
         assert from_file.points.tobytes() == memory.points.tobytes(), suffix
 
 

@@ -22,6 +22,19 @@ def test_radius_filter_agrees_with_reference(seed, n):
     assert np.array_equal(P.radius_filter(pts, 0.05, 20), P.radius_filter_reference(pts, 0.05, 20))
 
 
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 3000), st.floats(0.002, 0.05),
+       st.integers(0, 40))
+def test_density_filter_agrees_with_a_kd_tree_count(seed, n, radius, k):
+    from scipy.spatial import cKDTree
+
+    rng = np.random.default_rng(seed)
+    pts = np.concatenate([rng.normal(0, 0.03, (n, 3)), rng.uniform(-1, 1, (100, 3)),
+                          np.full((3, 3), 0.01)])  # coincident points count each other
+    found = cKDTree(pts).query_ball_point(pts, radius, return_length=True) - 1
+    assert np.array_equal(P.density_filter(pts, radius, k), found >= k if k else np.ones(len(pts)))
+
+
 def test_fit_plane_recovers_the_table_among_outliers():
     rng = np.random.default_rng(0)
     table = np.column_stack([rng.uniform(-1, 1, 5000), rng.uniform(0, 2, 5000),
