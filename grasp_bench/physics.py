@@ -279,3 +279,175 @@ def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
     """
     return drop_object(catalogue, name, np.zeros(2), random_quaternion(rng), height=height,
                        duration=duration, time_step=time_step)
+
+
+# --------------------------------------------------------------------------- grasp trials
+
+
+@dataclass(frozen=True)
+class GraspTrialConfig:
+    """How a grasp is executed in pybullet (see grasp_trial). Times in s, speeds in m/s.
+
+    Friction: Bullet multiplies the two bodies' coefficients, so the finger pads' 1.0 leaves
+    each contact the object's own catalogue friction (0.5 in the recipe, under the 0.6 that a
+    lenient simulator would exceed). The pads get no torsional (spinning) friction beyond the
+    object's, so an object held off-centre can swing about the closing axis, as on a real
+    gripper with hard pads.
+    """
+
+    pad_friction: float = 1.0
+    approach_speed: float = 0.25
+    close_speed: float = 0.15
+    close_time: float = 0.8
+    lift_height: float = 0.20
+    lift_time: float = 1.0
+    hold_time: float = 1.0
+    #: The shake while holding: a circle of this radius (m) at shake_hz, and a twist of
+    #: shake_twist (rad) about the vertical.
+    shake_radius: float = 0.01
+    shake_hz: float = 2.0
+    shake_twist: float = 0.15
+    #: Extra opening (m) beyond the grasp's width at the pre-grasp, capped at the stroke.
+    open_margin: float = 0.01
+    palm_mass: float = 0.5
+    finger_mass: float = 0.05
+    #: Success: lifted at least this much (m) and touching both fingers at the end.
+    min_lift: float = 0.10
+
+
+#: The gear constraint's ratio that makes the finger joints move opposite ways (found by
+#: test_physics.test_fingers_close_symmetrically).
+GEAR_RATIO = 1.0
+
+
+@dataclass(frozen=True)
+class GraspTrial:
+    """Outcome of one executed grasp: success, how high the object ended above where it lay,
+    and whether it touched each finger at the end."""
+
+    success: bool
+    lift: float
+    left_contact: bool
+    right_contact: bool
+
+
+def grasp_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
+                position: np.ndarray, quaternion: np.ndarray, width: float,
+                gripper: Any = None, cfg: GraspTrialConfig | None = None,
+                time_step: float = TIME_STEP, trace: list[dict[str, Any]] | None = None,
+                ) -> GraspTrial:
+    """Execute one grasp on the true object lying at ``object_pose`` (4, 4) on the table.
+
+    A free-floating 2F-140 (the three boxes of gripper.py; the fingers on prismatic joints
+    with the stroke and grip force of GripperConfig) starts at the pre-grasp, opened a little
+    wider than the grasp, moves along the grasp's x axis to the grasp pose, closes under its
+    force limit, lifts 0.20 m, and holds for a second while shaken. Success: the object rose
+    by ``min_lift`` and still touches both fingers. Deterministic (pybullet, DIRECT mode).
+    """
+    from .gripper import LEFT, PALM, RIGHT, GripperConfig, gripper_boxes
+
+    g = gripper if gripper is not None else GripperConfig()
+    cfg = cfg if cfg is not None else GraspTrialConfig()
+    entry = catalogue.entry(name)
+    mesh = catalogue.mesh(name)
+    rot = quat_to_matrix(np.asarray(quaternion, dtype=np.float64))
+    grasp_pos = np.asarray(position, dtype=np.float64)
+    orn = to_xyzw(np.asarray(quaternion, dtype=np.float64)).tolist()
+    centres, half = gripper_boxes(0.0, g)
+    open_w = min(float(width) + cfg.open_margin, g.max_width)
+    off = g.pad_thickness / 2
+    with Simulator(time_step) as sim:
+        p, c = sim.p, sim.client
+        obj = sim.add_object(entry, catalogue.collision_path(name), object_pose[:3, 3],
+                             matrix_to_quat(object_pose[:3, :3]),
+                             inertia=mesh_inertia(mesh, entry.mass))
+        rest_com = np.asarray(p.getBasePositionAndOrientation(obj, physicsClientId=c)[0])
+        palm = p.createCollisionShape(p.GEOM_BOX, halfExtents=half[PALM].tolist(),
+                                      collisionFramePosition=centres[PALM].tolist(),
+                                      physicsClientId=c)
+        finger = p.createCollisionShape(p.GEOM_BOX, halfExtents=half[LEFT].tolist(),
+                                        physicsClientId=c)
+        start = grasp_pos - rot[:, 0] * g.pregrasp_offset
+        body = p.createMultiBody(
+            baseMass=cfg.palm_mass, baseCollisionShapeIndex=palm,
+            basePosition=start.tolist(), baseOrientation=orn,
+            # The inertial frame at the grasp origin: the constraint that drives the gripper
+            # then pins the grasp frame itself (the motion is kinematic, so where its mass sits
+            # matters little).
+            baseInertialFramePosition=[0.0, 0.0, 0.0],
+            linkMasses=[cfg.finger_mass] * 2, linkCollisionShapeIndices=[finger] * 2,
+            linkVisualShapeIndices=[-1] * 2,
+            linkPositions=[[float(centres[LEFT, 0]), 0.0, 0.0]] * 2,
+            linkOrientations=[[0, 0, 0, 1]] * 2,
+            linkInertialFramePositions=[[0, 0, 0]] * 2,
+            linkInertialFrameOrientations=[[0, 0, 0, 1]] * 2,
+            linkParentIndices=[0, 0], linkJointTypes=[p.JOINT_PRISMATIC] * 2,
+            linkJointAxis=[[0, 1, 0]] * 2, physicsClientId=c)
+        targets = {LEFT: -(open_w / 2 + off), RIGHT: open_w / 2 + off}
+        for j, t in targets.items():
+            p.resetJointState(body, j, t, physicsClientId=c)
+            p.changeDynamics(body, j, lateralFriction=cfg.pad_friction,
+                             jointLowerLimit=-(g.max_width / 2 + off),
+                             jointUpperLimit=g.max_width / 2 + off, physicsClientId=c)
+        p.changeDynamics(body, -1, lateralFriction=cfg.pad_friction, physicsClientId=c)
+        # The 2F-140's linkage moves its fingers symmetrically: a gear couples the two joints.
+        gear = p.createConstraint(body, LEFT, body, RIGHT, p.JOINT_GEAR, [0, 1, 0], [0, 0, 0],
+                                  [0, 0, 0], physicsClientId=c)
+        p.changeConstraint(gear, gearRatio=GEAR_RATIO, maxForce=1000.0, erp=0.8,
+                           physicsClientId=c)
+        cid = p.createConstraint(body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0],
+                                 start.tolist(), childFrameOrientation=orn, physicsClientId=c)
+
+        def fingers(left: float, right: float) -> None:
+            for j, t in ((LEFT, left), (RIGHT, right)):
+                p.setJointMotorControl2(body, j, p.POSITION_CONTROL, targetPosition=t,
+                                        force=g.grip_force, maxVelocity=cfg.close_speed,
+                                        physicsClientId=c)
+
+        def move(target: np.ndarray, orientation: list[float]) -> None:
+            p.changeConstraint(cid, target.tolist(), jointChildFrameOrientation=orientation,
+                               maxForce=2000.0, physicsClientId=c)
+            p.stepSimulation(physicsClientId=c)
+
+        def record(phase: str) -> None:
+            if trace is not None:
+                trace.append({
+                    "phase": phase,
+                    "object": p.getBasePositionAndOrientation(obj, physicsClientId=c)[0],
+                    "gripper": p.getBasePositionAndOrientation(body, physicsClientId=c)[0],
+                    "fingers": [p.getJointState(body, j, physicsClientId=c)[0]
+                                for j in (LEFT, RIGHT)],
+                    "contacts": [len(p.getContactPoints(body, obj, linkIndexA=j,
+                                                        physicsClientId=c))
+                                 for j in (-1, LEFT, RIGHT)]})
+
+        fingers(targets[LEFT], targets[RIGHT])
+        n = max(1, round(g.pregrasp_offset / cfg.approach_speed / time_step))
+        for i in range(1, n + 1):
+            move(start + (grasp_pos - start) * (i / n), orn)
+        record("approach")
+        fingers(-off, off)
+        for _ in range(round(cfg.close_time / time_step)):
+            move(grasp_pos, orn)
+        record("close")
+        n = round(cfg.lift_time / time_step)
+        up = np.array([0.0, 0.0, cfg.lift_height])
+        for i in range(1, n + 1):
+            move(grasp_pos + up * (i / n), orn)
+        record("lift")
+        top = grasp_pos + up
+        n = round(cfg.hold_time / time_step)
+        for i in range(1, n + 1):
+            phase = 2 * math.pi * cfg.shake_hz * i * time_step
+            ramp = min(1.0, 4.0 * (1.0 - i / n))  # settle still in the last quarter
+            shift = cfg.shake_radius * ramp * np.array([math.sin(phase), 1 - math.cos(phase), 0])
+            twist = cfg.shake_twist * ramp * math.sin(phase)
+            q_twist = p.getQuaternionFromAxisAngle([0, 0, 1], twist)
+            _, q_now = p.multiplyTransforms([0, 0, 0], q_twist, [0, 0, 0], orn)
+            move(top + shift, list(q_now))
+        record("hold")
+        com = np.asarray(p.getBasePositionAndOrientation(obj, physicsClientId=c)[0])
+        touch = [len(p.getContactPoints(body, obj, linkIndexA=j, physicsClientId=c)) > 0
+                 for j in (LEFT, RIGHT)]
+    lift = float(com[2] - rest_com[2])
+    return GraspTrial(bool(lift >= cfg.min_lift and all(touch)), lift, touch[0], touch[1])

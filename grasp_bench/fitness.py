@@ -1,0 +1,162 @@
+"""The five-factor grasp fitness of the thesis (§4.5.2), batched over grasps, with a slow
+reference implementation for tests.
+
+A grasp is centred on one cloud point; in its frame (gripper.py) a cloud point is *between
+the fingers* when it lies within the pads' length along x (|x| <= pad_length / 2), their width
+along z (|z| <= pad_width / 2), and inside the opening along y (|y| < width / 2). Each factor
+is in [0, 1]; the fitness is their weighted mean, and 0 for a colliding grasp.
+
+1. ``centre``: 1 - |p - c| / r, p the grasp point, c the cloud's centroid and r the largest
+   distance of a cloud point from c. The thesis' proxy for the centre of mass; fixed per grasp.
+2. ``between``: the fraction of the cloud between the fingers, divided by ``full_between``
+   (0.15: a pad-sized slice through a can from one side holds about that much of its visible
+   cloud) and capped at 1. Grasps on more of the object hold it better.
+3. ``contact``: exp(-(d_left + d_right) / (2 contact_scale)), d the gap between each finger's
+   inner face and the nearest point between the fingers; 0 with nothing between. Fingers that
+   close on surface right away do not shove the object while closing.
+4. ``normals``: how far inside a friction cone about the closing axis the surface normals
+   at the two contacts lie: for the normals within ``normal_band`` of each finger's nearest
+   point, (|n . y| - cos a) / (1 - cos a) clipped to [0, 1], a = ``normal_cone``, averaged
+   per finger and over the two fingers; 0 with nothing between. A squeeze holds only when
+   its force lies inside the friction cone, half-angle atan(mu) = 26.6 degrees for the
+   catalogue's mu = 0.5; a = 30 degrees leaves room for the noise of normals estimated from
+   20 neighbours. Measured (labels report, 16 objects): scored as the plain mean |n . y|,
+   this factor separated held from dropped grasps with ROC AUC 0.79, and big balls grasped
+   above their equator (27 degrees off the axis) still scored 0.85.
+5. ``width``: 1 - width / max_width, the thesis' small penalty on opening.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import require
+from .gripper import GripperConfig
+from .transforms import quat_to_matrix
+
+FACTORS = ("centre", "between", "contact", "normals", "width")
+
+
+@dataclass(frozen=True)
+class FitnessConfig:
+    """Weights of the five factors (normalised by their sum) and the factors' scales.
+
+    Tuned on physics (benchmarks/label_quality.py; the note of issue 4 gives the runs):
+    with weights 0.15/0.20/0.25/0.30/0.10 fitness predicted success with ROC AUC 0.72; the
+    normals factor alone gave 0.85, the contact factor 0.46 (the fingers close slowly, so
+    where they start hardly matters) and the between factor 0.56. Normals now carry half the
+    weight and contact a token share; the width penalty stays small, as the thesis asks.
+    """
+
+    w_centre: float = 0.20
+    w_between: float = 0.10
+    w_contact: float = 0.05
+    w_normals: float = 0.50
+    w_width: float = 0.15
+    full_between: float = 0.15
+    contact_scale: float = 0.010
+    normal_band: float = 0.003
+    normal_cone: float = 30.0
+
+    def __post_init__(self) -> None:
+        w = self.weights()
+        require(bool((w >= 0).all()) and w.sum() > 0, "fitness weights must be >= 0, not all 0")
+        require(self.full_between > 0 and self.contact_scale > 0 and self.normal_band >= 0,
+                "need full_between > 0, contact_scale > 0 and normal_band >= 0")
+        require(0 < self.normal_cone < 90, "normal_cone must be in (0, 90) degrees")
+
+    def cone_score(self, cos_to_axis: np.ndarray) -> np.ndarray:
+        """Factor 4's score of |n . y| values: 0 outside the cone, 1 along the axis."""
+        c = np.cos(np.radians(self.normal_cone))
+        return np.clip((np.asarray(cos_to_axis) - c) / (1.0 - c), 0.0, 1.0)
+
+    def weights(self) -> np.ndarray:
+        return np.array([self.w_centre, self.w_between, self.w_contact, self.w_normals,
+                         self.w_width])
+
+
+def centre_factor(points: np.ndarray, index: np.ndarray) -> np.ndarray:
+    """Factor 1 for grasps centred on ``points[index]``: (g,)."""
+    pts = np.asarray(points, dtype=np.float64)
+    c = pts.mean(axis=0)
+    r = float(np.sqrt(((pts - c) ** 2).sum(axis=1)).max())
+    d = np.sqrt(((pts[index] - c) ** 2).sum(axis=1))
+    return np.clip(1.0 - d / r, 0.0, 1.0) if r > 0 else np.ones(len(index))
+
+
+def factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, quaternion: np.ndarray,
+            width: np.ndarray, cfg: FitnessConfig, gripper: GripperConfig,
+            centre: np.ndarray | None = None) -> np.ndarray:
+    """The five factors (g, 5) of g grasps centred on ``points[index]`` with rotations
+    ``quaternion`` (g, 4) and openings ``width`` (g,); ``centre`` is factor 1 if already
+    known. Vectorised over grasps and points (g x n arrays)."""
+    pts = np.asarray(points, dtype=np.float64)
+    nrm = np.asarray(normals, dtype=np.float64)
+    rot = quat_to_matrix(quaternion)  # (g, 3, 3), columns the grasp axes
+    w = np.asarray(width, dtype=np.float64)
+    d = pts[None, :, :] - pts[index][:, None, :]  # (g, n, 3)
+    # Coordinates in each grasp frame, element-wise (no BLAS).
+    lx, ly, lz = (d[..., 0] * rot[:, None, 0, k] + d[..., 1] * rot[:, None, 1, k]
+                  + d[..., 2] * rot[:, None, 2, k] for k in range(3))
+    half = w[:, None] / 2
+    between = ((np.abs(lx) <= gripper.pad_length / 2) & (np.abs(lz) <= gripper.pad_width / 2)
+               & (np.abs(ly) < half))
+    count = between.sum(axis=1)
+    out = np.zeros((len(w), 5))
+    out[:, 0] = centre_factor(pts, index) if centre is None else centre
+    out[:, 1] = np.minimum(count / (cfg.full_between * len(pts)), 1.0)
+    gap_left = np.where(between, ly + half, np.inf)  # left finger's inner face at y = -w/2
+    gap_right = np.where(between, half - ly, np.inf)
+    d_left, d_right = gap_left.min(axis=1), gap_right.min(axis=1)
+    some = count > 0
+    out[:, 2] = np.where(some, np.exp(-(np.where(some, d_left + d_right, 0.0))
+                                      / (2 * cfg.contact_scale)), 0.0)
+    ny = cfg.cone_score(np.abs(nrm[None, :, 0] * rot[:, None, 0, 1]
+                               + nrm[None, :, 1] * rot[:, None, 1, 1]
+                               + nrm[None, :, 2] * rot[:, None, 2, 1]))  # (g, n)
+    band_l = gap_left <= d_left[:, None] + cfg.normal_band
+    band_r = gap_right <= d_right[:, None] + cfg.normal_band
+    with np.errstate(invalid="ignore", divide="ignore"):
+        align_l = (ny * band_l).sum(axis=1) / band_l.sum(axis=1)
+        align_r = (ny * band_r).sum(axis=1) / band_r.sum(axis=1)
+    out[:, 3] = np.where(some, 0.5 * (np.nan_to_num(align_l) + np.nan_to_num(align_r)), 0.0)
+    out[:, 4] = 1.0 - np.clip(w / gripper.max_width, 0.0, 1.0)
+    return out
+
+
+def combine(f: np.ndarray, colliding: np.ndarray, cfg: FitnessConfig) -> np.ndarray:
+    """Fitness (g,) in [0, 1] from factors (g, 5): their weighted mean, 0 where colliding."""
+    w = cfg.weights()
+    fit = (f * w).sum(axis=-1) / w.sum()
+    return np.where(colliding, 0.0, np.clip(fit, 0.0, 1.0))
+
+
+def factors_reference(points: np.ndarray, normals: np.ndarray, i: int, quaternion: np.ndarray,
+                      width: float, cfg: FitnessConfig, gripper: GripperConfig) -> np.ndarray:
+    """The five factors (5,) of one grasp, one point at a time (the obvious way; for tests)."""
+    pts = np.asarray(points, dtype=np.float64)
+    r = quat_to_matrix(np.asarray(quaternion))
+    centroid = pts.mean(axis=0)
+    radius = max(float(np.linalg.norm(p - centroid)) for p in pts)
+    f1 = 1.0 - float(np.linalg.norm(pts[i] - centroid)) / radius if radius > 0 else 1.0
+    inside: list[tuple[float, float, np.ndarray]] = []  # (gap left, gap right, normal)
+    for p, n in zip(pts, normals, strict=True):
+        x, y, z = r.T @ (p - pts[i])
+        if abs(x) <= gripper.pad_length / 2 and abs(z) <= gripper.pad_width / 2 and (
+                abs(y) < width / 2):
+            inside.append((y + width / 2, width / 2 - y, np.asarray(n, dtype=np.float64)))
+    f2 = min(len(inside) / (cfg.full_between * len(pts)), 1.0)
+    f3 = f4 = 0.0
+    if inside:
+        dl = min(g for g, _, _ in inside)
+        dr = min(g for _, g, _ in inside)
+        f3 = float(np.exp(-(dl + dr) / (2 * cfg.contact_scale)))
+        left = [float(cfg.cone_score(np.abs(n @ r[:, 1]))) for g, _, n in inside
+                if g <= dl + cfg.normal_band]
+        right = [float(cfg.cone_score(np.abs(n @ r[:, 1]))) for _, g, n in inside
+                 if g <= dr + cfg.normal_band]
+        f4 = 0.5 * (float(np.mean(left)) + float(np.mean(right)))
+    f5 = 1.0 - min(max(width / gripper.max_width, 0.0), 1.0)
+    return np.array([max(min(f1, 1.0), 0.0), f2, f3, f4, f5])
