@@ -10,7 +10,9 @@ with the table.
 from __future__ import annotations
 
 import logging
+import time
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -50,7 +52,7 @@ class AnnealConfig:
     max_approach_z: float = 0.0
     min_approach_y: float = -0.5
     #: Grasps below this fitness are dropped from the dataset.
-    threshold: float = 0.6
+    threshold: float = 0.45
     #: "true": the object's true mesh; "cloud": a watertight mesh made from the cloud.
     collision_mesh: str = "true"
     fitness: FitnessConfig = field(default_factory=FitnessConfig)
@@ -184,36 +186,58 @@ def reachable(quaternion: np.ndarray, cfg: AnnealConfig) -> np.ndarray:
     x = quat_to_matrix(quaternion)[:, :, 0]
     low = x[:, 2] <= cfg.max_approach_z + 1e-12
     ahead = x[:, 1] >= cfg.min_approach_y - 1e-12
-    return np.logical_and(low, ahead)
+    out: np.ndarray = low & ahead
+    return out
 
 
 def _collides(scene: CollisionScene, position: np.ndarray, q: np.ndarray, w: np.ndarray,
               gripper: GripperConfig) -> np.ndarray:
     centres, rot, half = world_boxes(position, q, w, gripper)
-    return scene.collide(centres, rot, half).any(axis=1)
+    out: np.ndarray = np.any(scene.collide(centres, rot, half), axis=1)
+    return out
 
 
 def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: CollisionScene,
-           cfg: AnnealConfig, rng: np.random.Generator) -> Labels:
-    """Anneal grasps centred on ``points[index]`` (all at once) and return them all."""
+           cfg: AnnealConfig, rng: np.random.Generator,
+           timings: dict[str, float] | None = None) -> Labels:
+    """Anneal grasps centred on ``points[index]`` (all at once) and return them all.
+
+    ``timings``, if given, gathers the seconds spent in the fitness and in collision checks.
+    """
+    clock = {"fitness": 0.0, "collision": 0.0} if timings is None else timings
+    clock.setdefault("fitness", 0.0)
+    clock.setdefault("collision", 0.0)
+
+    def timed(key: str, fn: Any, *args: Any) -> Any:
+        t0 = time.perf_counter()
+        out = fn(*args)
+        clock[key] += time.perf_counter() - t0
+        return out
+
     pts = np.asarray(points, dtype=np.float64)
     g = len(index)
     pos = pts[index]
     fc, gc = cfg.fitness, cfg.gripper
     centre = centre_factor(pts, index)
-    # Start each grasp from the first collision-free of init_tries random starts, if any.
+    # Start each grasp from the first collision-free of init_tries random starts, if any:
+    # random rotations (top-down or side), fully open on even tries (the fewest collisions)
+    # and at random openings on odd ones (so that thin walls, bowl and mug rims, get starts
+    # with one finger on each side).
     tries = initial_rotations(rng, g * cfg.init_tries, cfg).reshape(cfg.init_tries, g, 4)
-    w = np.full(g, gc.max_width)
-    q = tries[0].copy()
+    widths = rng.uniform(0.0, gc.max_width, (cfg.init_tries, g))
+    widths[::2] = gc.max_width
+    q, w = tries[0].copy(), widths[0].copy()
     hit = np.ones(g, dtype=bool)
     for k in range(cfg.init_tries):
         todo = np.flatnonzero(hit)
         if len(todo) == 0:
             break
-        free = ~_collides(scene, pos[todo], tries[k, todo], w[todo], gc)
+        free = ~timed("collision", _collides, scene, pos[todo], tries[k, todo],
+                      widths[k, todo], gc)
         q[todo[free]] = tries[k, todo[free]]
+        w[todo[free]] = widths[k, todo[free]]
         hit[todo[free]] = False
-    f = factors(pts, normals, index, q, w, fc, gc, centre)
+    f = timed("fitness", factors, pts, normals, index, q, w, fc, gc, centre)
     fit = combine(f, hit, fc)
     best = (q.copy(), w.copy(), f.copy(), fit.copy(), hit.copy())
     decay = (cfg.t_end / cfg.t_start) ** (1.0 / max(cfg.iterations - 1, 1))
@@ -224,10 +248,11 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
         w_new = np.clip(w + rng.standard_normal(g) * cfg.width_step * scale, 0.0, gc.max_width)
         u = rng.random(g)
         ok = reachable(q_new, cfg)
-        f_new = factors(pts, normals, index, q_new, w_new, fc, gc, centre)
+        f_new = timed("fitness", factors, pts, normals, index, q_new, w_new, fc, gc, centre)
         hit_new = np.ones(g, dtype=bool)
         if ok.any():
-            hit_new[ok] = _collides(scene, pos[ok], q_new[ok], w_new[ok], gc)
+            hit_new[ok] = timed("collision", _collides, scene, pos[ok], q_new[ok], w_new[ok],
+                                gc)
         fit_new = combine(f_new, hit_new, fc)
         delta = fit_new - fit
         accept = ok & ~(hit_new & ~hit) & ((delta >= 0) | (u < np.exp(np.minimum(delta, 0) / temp)))
@@ -247,7 +272,8 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
 
 def label_cloud(points: np.ndarray, normals: np.ndarray, cfg: AnnealConfig,
                 rng: np.random.Generator, *, true_mesh: tuple[np.ndarray, np.ndarray] | None
-                = None, camera_position: np.ndarray | None = None) -> Labels:
+                = None, camera_position: np.ndarray | None = None,
+                timings: dict[str, float] | None = None) -> Labels:
     """Label a processed cloud (n, 3) world frame with ``cfg.n_grasps`` annealed grasps.
 
     The collision mesh is ``true_mesh`` in "true" mode and ``cloud_mesh`` of the cloud in
@@ -272,7 +298,7 @@ def label_cloud(points: np.ndarray, normals: np.ndarray, cfg: AnnealConfig,
         v, fcs = cloud_mesh(pts, nrm, camera_position)
     scene = CollisionScene(v, fcs)
     index = np.sort(rng.choice(len(pts), cfg.n_grasps, replace=cfg.n_grasps > len(pts)))
-    labels = anneal(pts, nrm, index, scene, cfg, rng)
+    labels = anneal(pts, nrm, index, scene, cfg, rng, timings)
     if not labels.kept.any():
         reason = (f"no grasp reached the threshold {cfg.threshold} (best fitness "
                   f"{labels.fitness.max():.2f})")

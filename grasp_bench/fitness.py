@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import kernels
 from .config import require
 from .gripper import GripperConfig
 from .transforms import quat_to_matrix
@@ -91,37 +92,18 @@ def factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, quaterni
             centre: np.ndarray | None = None) -> np.ndarray:
     """The five factors (g, 5) of g grasps centred on ``points[index]`` with rotations
     ``quaternion`` (g, 4) and openings ``width`` (g,); ``centre`` is factor 1 if already
-    known. Vectorised over grasps and points (g x n arrays)."""
-    pts = np.asarray(points, dtype=np.float64)
-    nrm = np.asarray(normals, dtype=np.float64)
-    rot = quat_to_matrix(quaternion)  # (g, 3, 3), columns the grasp axes
-    w = np.asarray(width, dtype=np.float64)
-    d = pts[None, :, :] - pts[index][:, None, :]  # (g, n, 3)
-    # Coordinates in each grasp frame, element-wise (no BLAS).
-    lx, ly, lz = (d[..., 0] * rot[:, None, 0, k] + d[..., 1] * rot[:, None, 1, k]
-                  + d[..., 2] * rot[:, None, 2, k] for k in range(3))
-    half = w[:, None] / 2
-    between = ((np.abs(lx) <= gripper.pad_length / 2) & (np.abs(lz) <= gripper.pad_width / 2)
-               & (np.abs(ly) < half))
-    count = between.sum(axis=1)
+    known. One compiled pass over the cloud per grasp (kernels.grasp_factors)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    nrm = np.ascontiguousarray(normals, dtype=np.float64)
+    rot = np.ascontiguousarray(quat_to_matrix(quaternion))  # (g, 3, 3), columns the axes
+    w = np.ascontiguousarray(width, dtype=np.float64)
+    idx = np.ascontiguousarray(index, dtype=np.int64)
+    params = np.array([gripper.pad_length / 2, gripper.pad_width / 2, cfg.contact_scale,
+                       cfg.normal_band, np.cos(np.radians(cfg.normal_cone))])
     out = np.zeros((len(w), 5))
-    out[:, 0] = centre_factor(pts, index) if centre is None else centre
-    out[:, 1] = np.minimum(count / (cfg.full_between * len(pts)), 1.0)
-    gap_left = np.where(between, ly + half, np.inf)  # left finger's inner face at y = -w/2
-    gap_right = np.where(between, half - ly, np.inf)
-    d_left, d_right = gap_left.min(axis=1), gap_right.min(axis=1)
-    some = count > 0
-    out[:, 2] = np.where(some, np.exp(-(np.where(some, d_left + d_right, 0.0))
-                                      / (2 * cfg.contact_scale)), 0.0)
-    ny = cfg.cone_score(np.abs(nrm[None, :, 0] * rot[:, None, 0, 1]
-                               + nrm[None, :, 1] * rot[:, None, 1, 1]
-                               + nrm[None, :, 2] * rot[:, None, 2, 1]))  # (g, n)
-    band_l = gap_left <= d_left[:, None] + cfg.normal_band
-    band_r = gap_right <= d_right[:, None] + cfg.normal_band
-    with np.errstate(invalid="ignore", divide="ignore"):
-        align_l = (ny * band_l).sum(axis=1) / band_l.sum(axis=1)
-        align_r = (ny * band_r).sum(axis=1) / band_r.sum(axis=1)
-    out[:, 3] = np.where(some, 0.5 * (np.nan_to_num(align_l) + np.nan_to_num(align_r)), 0.0)
+    out[:, 0] = centre_factor(pts, idx) if centre is None else centre
+    between, out[:, 2], out[:, 3] = kernels.grasp_factors(pts, nrm, idx, rot, w, params).T
+    out[:, 1] = np.minimum(between / cfg.full_between, 1.0)
     out[:, 4] = 1.0 - np.clip(w / gripper.max_width, 0.0, 1.0)
     return out
 

@@ -221,3 +221,55 @@ def has_neighbours(points: np.ndarray, radius: float, k: int) -> np.ndarray:  # 
                 s += 1
         out[i] = count >= k
     return out
+
+
+@njit(cache=True)
+def grasp_factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, rot: np.ndarray,
+                  width: np.ndarray, params: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """Factors 2-4 of fitness.py for g grasps (columns 0-2 of the (g, 3) result): the share
+    of points between the fingers (before the full_between scaling), the contact score and
+    the normals score. ``params``: pad half length, pad half width, contact scale, normal
+    band, cos of the normal cone."""
+    hx, hz, scale, band, cos_cone = params[0], params[1], params[2], params[3], params[4]
+    g, n = index.shape[0], points.shape[0]
+    out = np.zeros((g, 3))
+    gap_l = np.empty(n)
+    gap_r = np.empty(n)
+    for k in range(g):
+        c = points[index[k]]
+        half = width[k] / 2
+        count = 0
+        d_l, d_r = np.inf, np.inf
+        for i in range(n):
+            dx, dy, dz = points[i, 0] - c[0], points[i, 1] - c[1], points[i, 2] - c[2]
+            lx = dx * rot[k, 0, 0] + dy * rot[k, 1, 0] + dz * rot[k, 2, 0]
+            ly = dx * rot[k, 0, 1] + dy * rot[k, 1, 1] + dz * rot[k, 2, 1]
+            lz = dx * rot[k, 0, 2] + dy * rot[k, 1, 2] + dz * rot[k, 2, 2]
+            if abs(lx) <= hx and abs(lz) <= hz and abs(ly) < half:
+                count += 1
+                gap_l[i] = ly + half
+                gap_r[i] = half - ly
+                d_l = min(d_l, gap_l[i])
+                d_r = min(d_r, gap_r[i])
+            else:
+                gap_l[i] = np.inf
+                gap_r[i] = np.inf
+        if count == 0:
+            continue
+        out[k, 0] = count / n
+        out[k, 1] = math.exp(-(d_l + d_r) / (2 * scale))
+        s_l, n_l, s_r, n_r = 0.0, 0, 0.0, 0
+        for i in range(n):
+            if gap_l[i] == np.inf:
+                continue
+            ny = abs(normals[i, 0] * rot[k, 0, 1] + normals[i, 1] * rot[k, 1, 1]
+                     + normals[i, 2] * rot[k, 2, 1])
+            score = min(max((ny - cos_cone) / (1.0 - cos_cone), 0.0), 1.0)
+            if gap_l[i] <= d_l + band:
+                s_l += score
+                n_l += 1
+            if gap_r[i] <= d_r + band:
+                s_r += score
+                n_r += 1
+        out[k, 2] = 0.5 * (s_l / n_l + s_r / n_r)
+    return out

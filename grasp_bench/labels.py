@@ -19,9 +19,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .annealing import AnnealConfig, label_cloud
+from .annealing import AnnealConfig, cloud_mesh, label_cloud
 from .capture import CaptureConfig, capture, capture_seed
+from .collision import collide_reference
 from .fitness import FACTORS, combine
+from .gripper import world_boxes
 from .logs import progress
 from .physics import grasp_trial
 from .scene import posed_mesh
@@ -59,11 +61,20 @@ def _object_trials(args: tuple[Any, ...]) -> tuple[list[Trial], dict[str, Any]]:
     if p.points is None or p.normals is None:
         return [], info
     rng = np.random.default_rng(seed_for(master_seed, name, "label"))
-    labels = label_cloud(p.points, p.normals, anneal_cfg, rng,
-                         true_mesh=posed_mesh(cat, name, cap.placement.pose),
-                         camera_position=cap.camera_pose[:3, 3])
+    true_mesh = posed_mesh(cat, name, cap.placement.pose)
+    eye = cap.camera_pose[:3, 3]
+    labels = label_cloud(p.points, p.normals, anneal_cfg, rng, true_mesh=true_mesh,
+                         camera_position=eye)
+    # The independent check: every kept grasp through plain FCL against the same mesh.
+    v, f = true_mesh if anneal_cfg.collision_mesh == "true" else cloud_mesh(p.points,
+                                                                           p.normals, eye)
+    kept = np.flatnonzero(labels.kept)
+    centres, rot, half = world_boxes(labels.position[kept], labels.quaternion[kept],
+                                     labels.width[kept], anneal_cfg.gripper)
+    recheck = collide_reference(v, f, centres, rot, half).any(axis=1) if len(kept) else []
     info.update(grasps=len(labels.fitness), colliding=int(labels.colliding.sum()),
-                kept=int(labels.kept.sum()), reason=labels.reason)
+                kept=int(labels.kept.sum()), reason=labels.reason,
+                kept_colliding_recheck=int(np.sum(recheck)))
     free = np.flatnonzero(~labels.colliding)
     order = free[np.argsort(-labels.fitness[free], kind="stable")]
     rest = order[top:]
@@ -210,6 +221,16 @@ def write_report(trials: Sequence[Trial], infos: Sequence[dict[str, Any]], out_d
     summary["clouds"] = len(infos)
     summary["grasps_per_cloud"] = round(float(np.mean([i["grasps"] for i in infos])), 1)
     summary["kept_per_cloud"] = round(float(np.mean([i["kept"] for i in infos])), 1)
+    summary["kept_colliding_recheck"] = int(sum(i.get("kept_colliding_recheck", 0)
+                                                for i in infos))
+    summary["clouds_without_grasps"] = {i["name"]: i["reason"] for i in infos if not i["kept"]}
+    per_class: dict[str, dict[str, int]] = {}
+    for i in infos:
+        c = per_class.setdefault(i["class"], {"clouds": 0, "kept": 0, "colliding": 0})
+        c["clouds"] += 1
+        c["kept"] += i["kept"]
+        c["colliding"] += i["colliding"]
+    summary["labels_per_class"] = per_class
     write_atomic(out / "trials.json", json.dumps([t.__dict__ for t in trials]))
     write_atomic(out / "clouds.json", json.dumps(list(infos), indent=1))
     write_atomic(out / "report.json", json.dumps(summary, indent=1))

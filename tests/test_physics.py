@@ -70,3 +70,41 @@ def test_drop_is_deterministic(small_catalogue):
     a = drop_test(small_catalogue, "box", np.random.default_rng(11))
     b = drop_test(small_catalogue, "box", np.random.default_rng(11))
     assert np.array_equal(a.final_pose, b.final_pose)
+
+
+@pytest.fixture(scope="module")
+def can_on_table(catalogue):
+    from grasp_bench.scene import SceneConfig, place_object, posed_mesh
+
+    placement = place_object(catalogue, "can_01", SceneConfig(), np.random.default_rng(3))
+    v, _ = posed_mesh(catalogue, "can_01", placement.pose)
+    return placement.pose, v
+
+
+def _top_down(v, shift=0.0):
+    """A top-down grasp across the middle of the object's top 2 cm, closing along world x."""
+    from grasp_bench.transforms import matrix_to_quat
+
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    centre = np.array([(lo[0] + hi[0]) / 2 + shift, (lo[1] + hi[1]) / 2, hi[2] - 0.02])
+    x, y = np.array([0.0, 0.0, -1.0]), np.array([1.0, 0.0, 0.0])
+    q = matrix_to_quat(np.stack([x, y, np.cross(x, y)], -1))
+    return centre, q, float(hi[0] - lo[0]) + 0.01
+
+
+def test_grasp_trial_holds_a_good_grasp_and_drops_an_empty_one(catalogue, can_on_table):
+    from grasp_bench.physics import grasp_trial
+
+    pose, v = can_on_table
+    centre, q, width = _top_down(v)
+    trace: list = []
+    good = grasp_trial(catalogue, "can_01", pose, centre, q, width, trace=trace)
+    assert good.success and good.left_contact and good.right_contact
+    assert 0.15 < good.lift < 0.21
+    # The fingers close symmetrically (the gear constraint).
+    left, right = trace[1]["fingers"]
+    assert abs(left + right) < 1e-3 and right > 0.01
+    empty = grasp_trial(catalogue, "can_01", pose, *_top_down(v, shift=0.2)[:2], width)
+    assert not empty.success and abs(empty.lift) < 0.01
+    again = grasp_trial(catalogue, "can_01", pose, centre, q, width)
+    assert again == good

@@ -1,0 +1,57 @@
+"""The batched five-factor fitness agrees with its one-point-at-a-time reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grasp_bench.fitness import FitnessConfig, combine, factors, factors_reference
+from grasp_bench.gripper import GripperConfig
+from grasp_bench.transforms import random_quaternion
+
+G = GripperConfig()
+F = FitnessConfig()
+
+
+def _cylinder_cloud(rng, n=600):
+    a = rng.uniform(0, 2 * np.pi, n)
+    z = rng.uniform(0, 0.1, n)
+    pts = np.column_stack([0.035 * np.cos(a), 0.4 + 0.035 * np.sin(a), z])
+    normals = np.column_stack([np.cos(a), np.sin(a), np.zeros(n)])
+    return pts, normals
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_fast_factors_agree_with_reference(seed):
+    rng = np.random.default_rng(seed)
+    pts, nrm = _cylinder_cloud(rng)
+    g = 25
+    index = rng.integers(0, len(pts), g)
+    q = random_quaternion(rng, g)
+    w = rng.uniform(0.0, G.max_width, g)
+    w[:3] = 0.0  # closed: nothing between the fingers
+    fast = factors(pts, nrm, index, q, w, F, G)
+    for k in range(g):
+        ref = factors_reference(pts, nrm, int(index[k]), q[k], float(w[k]), F, G)
+        assert np.allclose(fast[k], ref, atol=1e-9), k
+    assert (fast >= 0).all() and (fast <= 1).all()
+    assert (fast[:3, 1:4] == 0).all() and (fast[3:, 1] > 0).all()
+
+
+def test_square_grasp_beats_a_slanted_one_and_collision_zeroes():
+    from grasp_bench.transforms import matrix_to_quat
+
+    rng = np.random.default_rng(5)
+    pts, nrm = _cylinder_cloud(rng, 2000)
+    i = int(np.argmin(np.linalg.norm(pts - [0.0, 0.365, 0.095], axis=1)))
+    down = np.array([0.0, 0.0, -1.0])
+
+    def grasp(angle):  # approach down, closing axis turned by angle from the wall's normal
+        y = np.array([np.sin(angle), np.cos(angle), 0.0])
+        return matrix_to_quat(np.stack([down, y, np.cross(down, y)], -1))[None]
+
+    f_sq = factors(pts, nrm, np.array([i]), grasp(0.0), np.array([0.02]), F, G)
+    f_sl = factors(pts, nrm, np.array([i]), grasp(np.radians(50)), np.array([0.02]), F, G)
+    assert f_sq[0, 3] > 0.8 > f_sl[0, 3]
+    fit = combine(np.vstack([f_sq, f_sq]), np.array([False, True]), F)
+    assert fit[0] > 0 and fit[1] == 0
