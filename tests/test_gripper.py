@@ -5,8 +5,16 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from grasp_bench.gripper import LEFT, PALM, RIGHT, GripperConfig, gripper_boxes, gripper_mesh
-from grasp_bench.gripper import world_boxes, wrist_pose
+from grasp_bench.gripper import (
+    LEFT,
+    PALM,
+    RIGHT,
+    GripperConfig,
+    gripper_boxes,
+    gripper_mesh,
+    world_boxes,
+    wrist_pose,
+)
 from grasp_bench.transforms import quat_to_matrix, random_quaternion
 
 G = GripperConfig()
@@ -29,7 +37,7 @@ def test_world_boxes_and_wrist_follow_the_rotation():
     rng = np.random.default_rng(0)
     q = random_quaternion(rng)
     p = np.array([0.1, 0.4, 0.05])
-    centres, rot, half = world_boxes(p, q, 0.05, G)
+    centres, rot, _ = world_boxes(p, q, 0.05, G)
     r = quat_to_matrix(q)
     local, _ = gripper_boxes(0.05, G)
     assert np.allclose(centres, p + local @ r.T)
