@@ -71,6 +71,13 @@ class AnnealConfig:
                 "collision_mesh must be 'true' or 'cloud'")
 
 
+def load_label_config(name_or_path: str = "default") -> AnnealConfig:
+    """A shipped labeller preset (``presets/label-NAME.toml``) or a TOML file."""
+    from .config import load_preset
+
+    return load_preset(AnnealConfig, name_or_path, "label")
+
+
 @dataclass(frozen=True)
 class Labels:
     """The annealed grasps of one cloud, before the threshold (``kept`` marks those above).

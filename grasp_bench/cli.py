@@ -262,5 +262,107 @@ def capture_cmd(name: str | None, catalogue_dir: Path | None, seed: int, out: Pa
                f"{counts}")
 
 
+@main.group(cls=_Group)
+def labels() -> None:
+    """Grasp labels: anneal grasps on a capture, picture them, check them in physics."""
+
+
+label_config_option = click.option(
+    "--config", "config", default="default", show_default=True,
+    help="Labeller preset name or TOML file (annealing, fitness and gripper settings).")
+
+
+@labels.command("show")
+@click.argument("name")
+@catalogue_option
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Seed of the capture and of the annealing.")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
+              help="PNG of the best grasps over the cloud.")
+@click.option("--top", type=click.IntRange(1, 64), default=8, show_default=True)
+@label_config_option
+def labels_show(name: str, catalogue_dir: Path | None, seed: int, out: Path, top: int,
+                config: str) -> None:
+    """Label one capture of catalogue object NAME and draw its best grasps."""
+    import numpy as np
+
+    from .annealing import label_cloud, load_label_config
+    from .capture import capture, load_capture_config
+    from .catalogue import Catalogue
+    from .render import grasp_sheet
+    from .scene import posed_mesh
+    from .seeds import seed_for
+
+    cfg = load_label_config(config)
+    cat = Catalogue.load(catalogue_dir)
+    entry = cat.entry(name)
+    cap = capture(cat, entry.name, load_capture_config(), seed)
+    p = cap.processed
+    if p.points is None or p.normals is None:
+        raise GraspBenchError(f"capture of {entry.name} with seed {seed} was discarded "
+                              f"({p.discarded}); try another --seed")
+    lab = label_cloud(p.points, p.normals, cfg,
+                      np.random.default_rng(seed_for(seed, entry.name, "label")),
+                      true_mesh=posed_mesh(cat, entry.name, cap.placement.pose),
+                      camera_position=cap.camera_pose[:3, 3])
+    best = [int(i) for i in np.argsort(-lab.fitness, kind="stable")[:top] if lab.kept[i]]
+    grasp_sheet(p.points, [(lab.position[i], lab.quaternion[i], float(lab.width[i]),
+                            float(lab.fitness[i])) for i in best], out,
+                gripper=cfg.gripper, title=f"{entry.name}: best grasps of {len(lab.fitness)}")
+    click.echo(f"{entry.name}: {len(lab.fitness)} grasps annealed, {int(lab.colliding.sum())} "
+               f"colliding, {int(lab.kept.sum())} at fitness >= {cfg.threshold}; wrote {out}"
+               + (f" ({lab.reason})" if lab.reason else ""))
+
+
+@labels.command("report")
+@catalogue_option
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
+              help="Folder for report.json, trials.json, clouds.json and calibration.png.")
+@click.option("--objects", "which", type=click.Choice(["all", "catalogue", "novel"]),
+              default="catalogue", show_default=True)
+@click.option("--per-class", type=click.IntRange(min=1), default=None,
+              help="At most this many objects of each class (default: all).")
+@click.option("--top", type=click.IntRange(min=0), default=8, show_default=True,
+              help="Trials of each cloud's best grasps ...")
+@click.option("--spread", type=click.IntRange(min=0), default=8, show_default=True,
+              help="... and of this many more drawn at random from the rest.")
+@click.option("--mode", type=click.Choice(["true", "cloud"]), default=None,
+              help="Collision mesh for the labeller (default: the preset's).")
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True)
+@click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True)
+@label_config_option
+def labels_report(catalogue_dir: Path | None, out: Path, which: str, per_class: int | None,
+                  top: int, spread: int, mode: str | None, seed: int, workers: int,
+                  config: str) -> None:
+    """Label one capture of each object, execute a sample of the grasps in physics, and report
+    success per fitness bin and class, ROC AUC and a calibration plot."""
+    import dataclasses
+
+    from .annealing import load_label_config
+    from .capture import load_capture_config
+    from .catalogue import Catalogue
+    from .labels import run_trials, write_report
+
+    cfg = load_label_config(config)
+    if mode is not None:
+        cfg = dataclasses.replace(cfg, collision_mesh=mode)
+    cat = Catalogue.load(catalogue_dir)
+    names: list[str] = []
+    counts: dict[str, int] = {}
+    sets = ["catalogue", "novel", "imported"] if which == "all" else [which]
+    for e in cat.select(sets):
+        counts[e.class_name] = counts.get(e.class_name, 0) + 1
+        if per_class is None or counts[e.class_name] <= per_class:
+            names.append(e.name)
+    trials, infos = run_trials(cat, names, load_capture_config(), cfg, master_seed=seed,
+                               top=top, spread=spread, workers=workers)
+    s = write_report(trials, infos, out, cfg)
+    click.echo(f"{s['clouds']} clouds, {s['grasps_per_cloud']} grasps and {s['kept_per_cloud']} "
+               f"kept per cloud; {s['trials']} physics trials; above the threshold "
+               f"{s['threshold']}: {s['above_threshold']} trials, success {s['success_above']}; "
+               f"ROC AUC {s['roc_auc']}; kept grasps colliding on re-check: "
+               f"{s['kept_colliding_recheck']}; wrote {out}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -71,7 +71,8 @@ def _object_trials(args: tuple[Any, ...]) -> tuple[list[Trial], dict[str, Any]]:
     kept = np.flatnonzero(labels.kept)
     centres, rot, half = world_boxes(labels.position[kept], labels.quaternion[kept],
                                      labels.width[kept], anneal_cfg.gripper)
-    recheck = collide_reference(v, f, centres, rot, half).any(axis=1) if len(kept) else []
+    recheck = (collide_reference(v, f, centres, rot, half).any(axis=1) if len(kept)
+               else np.zeros(0, dtype=bool))
     info.update(grasps=len(labels.fitness), colliding=int(labels.colliding.sum()),
                 kept=int(labels.kept.sum()), reason=labels.reason,
                 kept_colliding_recheck=int(np.sum(recheck)))

@@ -19,7 +19,7 @@ def _open3d() -> Any:
 
     return importlib.import_module("open3d")
 
-__all__ = ["SheetItem", "contact_sheet", "render_mesh", "save_png"]
+__all__ = ["SheetItem", "contact_sheet", "grasp_sheet", "render_mesh", "save_png"]
 
 #: Vertical (or, for a portrait image, horizontal) field of view of the pinhole camera, radians.
 #: Narrow enough that perspective does not distort small objects much.
@@ -593,3 +593,63 @@ def cloud_overlay(cos_incidence: np.ndarray, mesh_id: np.ndarray, uv: np.ndarray
             ok = (r >= 0) & (r < img.shape[0]) & (c >= 0) & (c < img.shape[1])
             img[r[ok], c[ok]] = dot_colour
     return img
+
+
+def grasp_sheet(points: np.ndarray, grasps: Sequence[tuple[np.ndarray, np.ndarray, float, float]],
+                out: str | os.PathLike[str], *, columns: int = 4, gripper: Any = None,
+                title: str = "") -> pathlib.Path:
+    """A PNG of grasps over a cloud, one panel each, as in the thesis' Figure 4.5: the cloud
+    in dark blue, the gripper's three boxes in light blue with red edges, the table plane in
+    light blue. ``grasps``: (position (3,), quaternion (4,), width, fitness) tuples."""
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
+
+    from .gripper import GripperConfig, box_corners, world_boxes
+
+    g = gripper if gripper is not None else GripperConfig()
+    pts = np.asarray(points, dtype=np.float64)
+    n = max(len(grasps), 1)
+    cols = min(columns, n)
+    rows = -(-n // cols)
+    fig = plt.figure(figsize=(3.2 * cols, 3.2 * rows + (0.4 if title else 0)), dpi=100)
+    # Corner index = 4 sx + 2 sy + sz: the 6 faces and 12 edges of a box.
+    quads = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    edges = [(a, b) for a in range(8) for b in range(a + 1, 8) if bin(a ^ b).count("1") == 1]
+    centre = pts.mean(axis=0)
+    span = 0.16
+    for k, (pos, q, width, fit) in enumerate(grasps):
+        ax = fig.add_subplot(rows, cols, k + 1, projection="3d")
+        c, r, h = world_boxes(np.asarray(pos), np.asarray(q), np.asarray(width), g)
+        corners = box_corners(c, r, h)
+        lo = centre - span / 2
+        table = np.array([[lo[0], lo[1], 0], [lo[0] + span, lo[1], 0],
+                          [lo[0] + span, lo[1] + span, 0], [lo[0], lo[1] + span, 0]])
+        ax.add_collection3d(Poly3DCollection([table], facecolor=(0.75, 0.85, 0.95, 0.35)))
+        ax.scatter(*pts[::2].T, s=1.0, color=(0.1, 0.15, 0.5), depthshade=False)
+        for box in corners:
+            ax.add_collection3d(Poly3DCollection([box[list(f)] for f in quads],
+                                                 facecolor=(0.6, 0.8, 1.0, 0.35)))
+            ax.add_collection3d(Line3DCollection([box[list(e)] for e in edges],
+                                                 colors="red", linewidths=0.6))
+        ax.set_xlim(centre[0] - span / 2, centre[0] + span / 2)
+        ax.set_ylim(centre[1] - span / 2, centre[1] + span / 2)
+        ax.set_zlim(0, span)
+        ax.set_box_aspect((1, 1, 1))
+        ax.view_init(elev=35, azim=-60)
+        ax.set_axis_off()
+        ax.set_title(f"fitness {fit:.2f}, width {100 * width:.1f} cm", fontsize=8)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    from PIL import Image
+
+    image = np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB"))
+    return save_png(image, out)
