@@ -9,7 +9,6 @@ predictor of success, and a calibration plot.
 
 from __future__ import annotations
 
-import itertools
 import json
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
@@ -133,6 +132,13 @@ def refit(trials: Sequence[Trial], cfg: AnnealConfig) -> np.ndarray:
     return combine(f, np.zeros(len(f), dtype=bool), cfg.fitness)
 
 
+def _bins(fitness: np.ndarray) -> list[tuple[int, np.ndarray]]:
+    """The non-empty tenths of [0, 1]: (b, mask of the fitness values in [b/10, (b+1)/10)),
+    1.0 counted in the last."""
+    b = np.minimum(np.floor(np.asarray(fitness) * 10 + 1e-9).astype(int), 9)
+    return [(k, b == k) for k in range(10) if (b == k).any()]
+
+
 def summarise(trials: Sequence[Trial], threshold: float,
               fitness: np.ndarray | None = None) -> dict[str, Any]:
     """Success per fitness bin and per class (above the threshold), and ROC AUCs."""
@@ -140,13 +146,8 @@ def summarise(trials: Sequence[Trial], threshold: float,
     ok = np.array([t.success for t in trials], dtype=bool)
     classes = np.array([t.class_name for t in trials])
     factors = np.array([t.factors for t in trials]).reshape(-1, len(FACTORS))
-    edges = np.linspace(0.0, 1.0, 11)
-    bins = []
-    for lo, hi in itertools.pairwise(edges):
-        m = (fit >= lo) & ((fit < hi) if hi < 1 else (fit <= hi))
-        if m.any():
-            bins.append({"bin": f"{lo:.1f}-{hi:.1f}", "trials": int(m.sum()),
-                         "success": round(float(ok[m].mean()), 4)})
+    bins = [{"bin": f"{b / 10:.1f}-{(b + 1) / 10:.1f}", "trials": int(m.sum()),
+             "success": round(float(ok[m].mean()), 4)} for b, m in _bins(fit)]
     above = fit >= threshold
     per_class = {}
     for c in dict.fromkeys(classes.tolist()):
@@ -178,14 +179,11 @@ def calibration_plot(trials: Sequence[Trial], out: str | Path, threshold: float,
 
     fit = np.array([t.fitness for t in trials]) if fitness is None else np.asarray(fitness)
     ok = np.array([t.success for t in trials], dtype=float)
-    edges = np.linspace(0.0, 1.0, 11)
     centres, rates, counts = [], [], []
-    for lo, hi in itertools.pairwise(edges):
-        m = (fit >= lo) & ((fit < hi) if hi < 1 else (fit <= hi))
-        if m.any():
-            centres.append((lo + hi) / 2)
-            rates.append(ok[m].mean())
-            counts.append(int(m.sum()))
+    for b, m in _bins(fit):
+        centres.append((b + 0.5) / 10)
+        rates.append(ok[m].mean())
+        counts.append(int(m.sum()))
     fig, ax = plt.subplots(figsize=(5.5, 4.5), dpi=110)
     ax.plot([0, 1], [0, 1], color="0.7", lw=1, ls="--", label="fitness = success rate")
     ax.plot(centres, rates, "o-", color="tab:blue", label="physics success rate")
