@@ -364,5 +364,99 @@ def labels_report(catalogue_dir: Path | None, out: Path, which: str, per_class: 
                f"{s['kept_colliding_recheck']}; wrote {out}")
 
 
+@main.command("generate")
+@click.option("--preset", default="tiny", show_default=True,
+              help="Dataset preset name (tiny, small, thesis, novel) or a TOML file.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("datasets"),
+              show_default=True, help="Folder for NAME-vVERSION.h5 (and its .work/ folder).")
+@catalogue_option
+@click.option("--workers", type=click.IntRange(1, 1024), default=1, show_default=True,
+              help="Local worker processes.")
+@click.option("--scheduler", default=None,
+              help="Dask scheduler address (tcp://HOST:PORT): run the jobs on that cluster.")
+@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
+def generate_cmd(preset: str, out: Path, catalogue_dir: Path | None, workers: int,
+                 scheduler: str | None, as_json: bool) -> None:
+    """Generate a dataset from a preset: captures, labels, physics checks, one HDF5 file.
+    Stopped and started again with the same command, it resumes."""
+    from .catalogue import Catalogue
+    from .generate import Runner, generate, load_generate_config
+
+    cfg = load_generate_config(preset)
+    path, summary = generate(Catalogue.load(catalogue_dir), cfg, out,
+                             runner=Runner(workers, scheduler))
+    if as_json:
+        _emit_json(summary)
+        return
+    click.echo(f"wrote {path}: {summary['clouds']} clouds of {summary['objects']} objects "
+               f"({summary['filled']} topped up; {summary['captures_discarded']} of "
+               f"{summary['captures_rendered']} captures discarded), "
+               f"{summary['grasping_clouds']} labelled with {summary['grasps']} grasps "
+               f"({summary['kept_grasps']} kept), {summary['physics_trials']} physics trials; "
+               f"{summary['wall_s']} s")
+    for c, splits in summary["per_class"].items():
+        click.echo(f"  {c:<20} " + ", ".join(f"{k} {v}" for k, v in splits.items()))
+
+
+@main.command("info")
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--json", "as_json", is_flag=True, help="Print as JSON.")
+def info_cmd(file: Path, as_json: bool) -> None:
+    """Provenance, counts and statistics of a dataset file."""
+    from .generate import info
+
+    data = info(file)
+    if as_json:
+        _emit_json(data)
+        return
+    p = data["provenance"]
+    click.echo(f"{p['dataset_name']} v{p['dataset_version']} (schema {p['schema_version']}, "
+               f"grasp_bench {p['grasp_bench_version']}, git {p['git_revision'][:10]})")
+    click.echo(f"  content {p['content_hash']}, config {p['config_hash'][:16]}, "
+               f"master seed {p['master_seed']}, collision mesh {p['collision_mesh']}")
+    click.echo(f"  {data['clouds']} clouds of {data['objects']} objects, {data['filled']} topped "
+               f"up; {data['grasping_clouds']} labelled, {data['grasps']} grasps "
+               f"({data['kept_grasps']} kept), {data['physics_trials']} physics trials")
+    for c, splits in data["per_class"].items():
+        click.echo(f"  {c:<20} " + ", ".join(f"{k} {v}" for k, v in splits.items()))
+
+
+@main.command("verify")
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--samples", type=click.IntRange(min=1), default=5, show_default=True)
+@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
+              help="Which samples (a seed for choosing them).")
+@catalogue_option
+def verify_cmd(file: Path, samples: int, seed: int, catalogue_dir: Path | None) -> None:
+    """Regenerate random samples of a dataset from its recorded recipe and compare bytes."""
+    from .catalogue import Catalogue
+    from .generate import verify
+
+    r = verify(Catalogue.load(catalogue_dir), file, samples, seed)
+    if not r["mismatches"]:
+        click.echo(f"{file}: all {r['samples']} sampled clouds regenerate identically")
+        return
+    for sample, fields in r["mismatches"].items():
+        click.echo(f"mismatch {sample}: {', '.join(fields)}")
+    click.echo(f"{file}: {len(r['mismatches'])} of {r['samples']} sampled clouds differ")
+    sys.exit(1)
+
+
+@main.command("schema")
+@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Write the layout document here (docs/SCHEMA.md); default: print it.")
+def schema_cmd(out: Path | None) -> None:
+    """The dataset file layout, as markdown."""
+    from .meshes import write_atomic
+    from .schema import schema_markdown
+
+    text = schema_markdown()
+    if out is None:
+        click.echo(text, nl=False)
+    else:
+        write_atomic(out, text)
+        click.echo(f"wrote {out}")
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -1,0 +1,586 @@
+"""``grasp-bench generate``: a recipe and a seed in, one HDF5 dataset out, the same bytes on
+any machine and with any number of workers, resumable after an interruption.
+
+The work is split into jobs keyed by identity: a *capture* job per (object, capture index)
+and a *label* job per cloud of the grasping set. Each job writes its result to the work
+folder beside the output (``NAME.work/``) as it finishes, so a run that is stopped (Ctrl-C or
+kill -9) and started again with the same command does only what is missing. When every job
+is done, the results are assembled in identity order into ``NAME.h5.part`` and renamed.
+
+Balancing: each class gets ``per_class`` clouds from its objects, round-robin by capture
+index; an object is captured only as often as its class needs (plus one round more where
+captures were discarded), so nothing is rendered to be thrown away beyond that last round.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import json
+import math
+import subprocess
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from . import __version__
+from .classes import CLASSES, class_id
+from .config import canonical_json, config_hash, load_preset, require
+from .errors import ConfigError
+from .logs import get_logger, progress
+from .meshes import write_atomic
+from .seeds import name_key, seed_for
+
+if TYPE_CHECKING:
+    from .catalogue import Catalogue
+
+log = get_logger(__name__)
+
+
+@dataclass(frozen=True)
+class GenerateConfig:
+    """What a dataset is made of. Presets: ``presets/generate-{tiny,small,thesis}.toml``."""
+
+    name: str = "grasp_bench-tiny"
+    version: str = "0.1.0"
+    master_seed: int = 2023
+    #: Which objects: "catalogue" (the 90 household objects), "novel", or "all".
+    objects: str = "catalogue"
+    #: At most this many objects of each class (0: all of them), first by name.
+    objects_per_class: int = 0
+    #: Recognition clouds per class, balanced (the thesis: 572).
+    per_class: int = 4
+    #: Share of each object's clouds in the train split (by capture index), the rest test.
+    train_fraction: float = 0.7
+    #: Clouds per class labelled with grasps (the thesis: 35), taken from the train split.
+    grasping_per_class: int = 1
+    #: Physics trials of the kept grasps: "none", "sample" (physics_per_class per class) or
+    #: "all".
+    physics: str = "none"
+    physics_per_class: int = 0
+    #: Capture and labeller presets (names or TOML paths); their full settings are recorded.
+    capture_preset: str = "default"
+    label_preset: str = "default"
+    #: Overrides of the labeller preset (0: keep the preset's).
+    n_grasps: int = 0
+    iterations: int = 0
+    #: Extra capture rounds allowed per object to make up for discarded captures.
+    max_extra_rounds: int = 3
+
+    def __post_init__(self) -> None:
+        require(self.objects in ("catalogue", "novel", "all"),
+                "objects must be catalogue, novel or all")
+        require(self.per_class >= 1 and self.grasping_per_class >= 0,
+                "need per_class >= 1 and grasping_per_class >= 0")
+        require(0.0 <= self.train_fraction <= 1.0, "train_fraction must be in [0, 1]")
+        require(self.physics in ("none", "sample", "all"), "physics must be none, sample or all")
+        require(self.objects_per_class >= 0 and self.physics_per_class >= 0
+                and self.max_extra_rounds >= 0 and self.n_grasps >= 0 and self.iterations >= 0,
+                "counts must be >= 0")
+
+
+def load_generate_config(name_or_path: str | Path) -> GenerateConfig:
+    return load_preset(GenerateConfig, name_or_path, "generate")
+
+
+@dataclass(frozen=True)
+class Resolved:
+    """A generate config with its capture and labeller presets loaded."""
+
+    cfg: GenerateConfig
+    capture: Any
+    label: Any
+
+    def as_json(self) -> str:
+        return canonical_json({"generate": dataclasses.asdict(self.cfg),
+                               "capture": dataclasses.asdict(self.capture),
+                               "label": dataclasses.asdict(self.label)})
+
+
+def resolve(cfg: GenerateConfig) -> Resolved:
+    from .annealing import load_label_config
+    from .capture import load_capture_config
+
+    label = load_label_config(cfg.label_preset)
+    if cfg.n_grasps:
+        label = dataclasses.replace(label, n_grasps=cfg.n_grasps)
+    if cfg.iterations:
+        label = dataclasses.replace(label, iterations=cfg.iterations)
+    return Resolved(cfg, load_capture_config(cfg.capture_preset), label)
+
+
+# --------------------------------------------------------------------------- jobs
+
+
+def _job_file(work: Path, kind: str, name: str, index: int) -> Path:
+    return work / "jobs" / f"{kind}-{name}-{index:05d}.npz"
+
+
+def _save(path: Path, data: dict[str, Any]) -> None:
+    buf = io.BytesIO()
+    arrays: dict[str, Any] = {k: np.asarray(v) for k, v in data.items()}
+    np.savez(buf, **arrays)
+    write_atomic(path, buf.getvalue())
+
+
+def _load(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
+
+
+def capture_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool]:
+    """Capture (object, index) and store the processed cloud; returns (name, index, usable)."""
+    from .capture import capture, capture_seed
+    from .catalogue import Catalogue
+    from .preprocess import normalise
+
+    cat_dir, work_dir, config_json, index_name = args[0], args[1], args[2], args[3]
+    name, index = _split_id(index_name)
+    res = _resolved_from_json(config_json)
+    out = _job_file(Path(work_dir), "capture", name, index)
+    if out.exists():
+        return name, index, bool(_load(out)["usable"])
+    cat = Catalogue.load(cat_dir)
+    cap = capture(cat, name, res.capture, capture_seed(res.cfg.master_seed, name, index))
+    p = cap.processed
+    data: dict[str, Any] = {"usable": p.points is not None, "n_raw": cap.raw.shape[0],
+                            "reason": p.discarded or "", "filled": p.filled,
+                            "object_pose": cap.placement.pose, "camera_pose": cap.camera_pose}
+    if p.points is not None and p.normals is not None:
+        _, centre, scale = normalise(p.points)
+        data.update(points=p.points, normals=p.normals, centre=centre.astype(np.float32),
+                    scale=np.float32(scale))
+    _save(out, data)
+    return name, index, bool(data["usable"])
+
+
+def label_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
+    """Anneal grasps on a stored cloud; returns (name, index, kept grasps)."""
+    from .annealing import label_cloud
+    from .catalogue import Catalogue
+    from .scene import posed_mesh
+
+    cat_dir, work_dir, config_json, index_name = args[0], args[1], args[2], args[3]
+    name, index = _split_id(index_name)
+    res = _resolved_from_json(config_json)
+    out = _job_file(Path(work_dir), "label", name, index)
+    if out.exists():
+        return name, index, int(_load(out)["kept"].sum())
+    cat = Catalogue.load(cat_dir)
+    c = _load(_job_file(Path(work_dir), "capture", name, index))
+    rng = np.random.default_rng(seed_for(res.cfg.master_seed, name, index, "label"))
+    lab = label_cloud(c["points"], c["normals"], res.label, rng,
+                      true_mesh=posed_mesh(cat, name, c["object_pose"]),
+                      camera_position=c["camera_pose"][:3, 3])
+    _save(out, {"index": lab.index, "position": lab.position, "quaternion": lab.quaternion,
+                "width": lab.width, "factors": lab.factors, "fitness": lab.fitness,
+                "colliding": lab.colliding, "kept": lab.kept,
+                "physics": np.full(len(lab.fitness), -1, dtype=np.int8)})
+    return name, index, int(lab.kept.sum())
+
+
+def physics_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
+    """Execute the kept grasps of one labelled cloud chosen for physics (rows in ``extra``)."""
+    from .catalogue import Catalogue
+    from .physics import grasp_trial
+
+    cat_dir, work_dir, config_json, index_name = args[0], args[1], args[2], args[3]
+    name, index, rows = _split_id(index_name, with_rows=True)
+    res = _resolved_from_json(config_json)
+    out = _job_file(Path(work_dir), "physics", name, index)
+    if out.exists():
+        return name, index, int((_load(out)["physics"] >= 0).sum())
+    cat = Catalogue.load(cat_dir)
+    c = _load(_job_file(Path(work_dir), "capture", name, index))
+    lab = _load(_job_file(Path(work_dir), "label", name, index))
+    physics = np.full(len(lab["fitness"]), -1, dtype=np.int8)
+    for i in rows:
+        r = grasp_trial(cat, name, c["object_pose"], lab["position"][i], lab["quaternion"][i],
+                        float(lab["width"][i]), res.label.gripper)
+        physics[i] = int(r.success)
+    _save(out, {"physics": physics})
+    return name, index, len(rows)
+
+
+def _job_id(name: str, index: int, rows: Sequence[int] = ()) -> str:
+    return "|".join([name, str(index), *map(str, rows)])
+
+
+def _split_id(text: str, with_rows: bool = False) -> Any:
+    parts = text.split("|")
+    if with_rows:
+        return parts[0], int(parts[1]), [int(r) for r in parts[2:]]
+    return parts[0], int(parts[1])
+
+
+_RESOLVED_CACHE: dict[str, Resolved] = {}
+
+
+def _resolved_from_json(text: str) -> Resolved:
+    """The Resolved config of a job (workers get the JSON: the same bytes everywhere)."""
+    if text not in _RESOLVED_CACHE:
+        from .annealing import AnnealConfig
+        from .capture import CaptureConfig
+        from .config import from_dict
+
+        data = json.loads(text)
+        _RESOLVED_CACHE[text] = Resolved(from_dict(GenerateConfig, data["generate"]),
+                                         from_dict(CaptureConfig, data["capture"]),
+                                         from_dict(AnnealConfig, data["label"]))
+    return _RESOLVED_CACHE[text]
+
+
+# --------------------------------------------------------------------------- running
+
+
+class Runner:
+    """Runs jobs on a local process pool (``workers``) or a Dask cluster (``scheduler``)."""
+
+    def __init__(self, workers: int = 1, scheduler: str | None = None,
+                 client: Any = None):
+        self.workers = workers
+        self.scheduler = scheduler
+        self.client = client
+
+    def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any], desc: str) -> list[Any]:
+        if not jobs:
+            return []
+        if self.client is not None or self.scheduler is not None:
+            return self._dask(fn, jobs, desc)
+        if self.workers <= 1:
+            return [fn(j) for j in progress(jobs, desc=desc)]
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(self.workers) as pool:
+            return list(progress(pool.map(fn, jobs), total=len(jobs), desc=desc))
+
+    def _dask(self, fn: Callable[[Any], Any], jobs: Sequence[Any], desc: str) -> list[Any]:
+        from distributed import Client, as_completed
+
+        client = self.client or Client(self.scheduler)
+        try:
+            futures = client.map(fn, list(jobs), pure=False)
+            for _ in progress(as_completed(futures), total=len(futures), desc=desc):
+                pass
+            return list(client.gather(futures))
+        finally:
+            if self.client is None:
+                client.close()
+
+
+def _objects_by_class(catalogue: Catalogue, cfg: GenerateConfig) -> dict[str, list[str]]:
+    sets = {"catalogue": ["catalogue"], "novel": ["novel"],
+            "all": ["catalogue", "novel", "imported"]}[cfg.objects]
+    by: dict[str, list[str]] = {c: [] for c in CLASSES}
+    for e in sorted(catalogue.select(sets), key=lambda e: e.name):
+        by[e.class_name].append(e.name)
+    if cfg.objects_per_class:
+        by = {c: names[: cfg.objects_per_class] for c, names in by.items()}
+    return {c: names for c, names in by.items() if names}
+
+
+def output_path(out_dir: str | Path, cfg: GenerateConfig) -> Path:
+    return Path(out_dir) / f"{cfg.name}-v{cfg.version}.h5"
+
+
+def _check_work(work: Path, config_json: str) -> None:
+    """Refuse to resume a work folder made with other settings, naming the differences."""
+    marker = work / "config.json"
+    if not marker.exists():
+        work.mkdir(parents=True, exist_ok=True)
+        write_atomic(marker, config_json)
+        return
+    old, new = json.loads(marker.read_text()), json.loads(config_json)
+    if old != new:
+        diffs = sorted(_diff(old, new))
+        raise ConfigError(f"{work} was started with other settings ({', '.join(diffs[:6])}"
+                          f"{' ...' if len(diffs) > 6 else ''}); use the same settings to "
+                          "resume, or another --out")
+
+
+def _diff(a: Any, b: Any, where: str = "") -> Iterable[str]:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b)):
+            yield from _diff(a.get(k), b.get(k), f"{where}.{k}" if where else k)
+    elif a != b:
+        yield f"{where}: {a!r} -> {b!r}"
+
+
+def generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, *,
+             runner: Runner | None = None) -> tuple[Path, dict[str, Any]]:
+    """Make the dataset of ``cfg`` in ``out_dir``; return its path and a summary."""
+    runner = runner or Runner()
+    t0 = time.perf_counter()
+    res = resolve(cfg)
+    config_json = res.as_json()
+    out = output_path(out_dir, cfg)
+    work = out.with_name(out.name.replace(".h5", ".work"))
+    _check_work(work, config_json)
+    by_class = _objects_by_class(catalogue, cfg)
+    if not by_class:
+        raise ConfigError(f"no objects of set {cfg.objects!r} in catalogue {catalogue.root}")
+    base = (str(catalogue.root), str(work), config_json)
+
+    # Captures: rounds of indices until every class has per_class usable clouds.
+    usable: dict[tuple[str, int], bool] = {}
+    rounds = {c: math.ceil(cfg.per_class / len(n)) for c, n in by_class.items()}
+    done_rounds = {c: 0 for c in by_class}
+    for _extra in range(cfg.max_extra_rounds + 1):
+        jobs = [(*base, _job_id(n, i)) for c, names in by_class.items()
+                for i in range(done_rounds[c], rounds[c]) for n in names]
+        for name, index, ok in runner.map(capture_job, jobs, "captures"):
+            usable[(name, index)] = ok
+        done_rounds = dict(rounds)
+        short = [c for c, names in by_class.items()
+                 if sum(usable[(n, i)] for n in names for i in range(rounds[c]))
+                 < cfg.per_class]
+        if not short:
+            break
+        for c in short:
+            rounds[c] += 1
+    chosen = _choose(by_class, rounds, usable, cfg)
+
+    # Labels, then physics, for the grasping set.
+    grasping = [key for key, row in chosen.items() if row["grasping"]]
+    runner.map(label_job, [(*base, _job_id(n, i)) for n, i in grasping], "labels")
+    phys = _physics_rows(work, grasping, chosen, cfg)
+    runner.map(physics_job, [(*base, _job_id(n, i, rows)) for (n, i), rows in phys.items()],
+               "physics")
+    arrays = _assemble(catalogue, work, by_class, chosen)
+    from .h5io import write
+
+    attrs = {"format": "grasp_bench-dataset", "dataset_name": cfg.name,
+             "dataset_version": cfg.version, "grasp_bench_version": __version__,
+             "git_revision": _git_revision(), "config_json": config_json,
+             "config_hash": config_hash(json.loads(config_json)),
+             "master_seed": cfg.master_seed, "classes_json": json.dumps(list(CLASSES)),
+             "collision_mesh": res.label.collision_mesh}
+    from .schema import SCHEMA_VERSION
+
+    attrs["schema_version"] = SCHEMA_VERSION
+    write(out, arrays, attrs)
+    summary = summarise(arrays, usable, time.perf_counter() - t0)
+    summary["file"] = str(out)
+    return out, summary
+
+
+def _choose(by_class: dict[str, list[str]], rounds: dict[str, int],
+            usable: dict[tuple[str, int], bool], cfg: GenerateConfig
+            ) -> dict[tuple[str, int], dict[str, Any]]:
+    """The clouds kept: per class the first per_class usable captures in (index, object)
+    order; per object the first train_fraction of its clouds (by index) are train; the first
+    grasping_per_class train clouds of each class (same order) form the grasping set."""
+    chosen: dict[tuple[str, int], dict[str, Any]] = {}
+    for c, names in by_class.items():
+        order = [(n, i) for i in range(rounds[c]) for n in names if usable.get((n, i))]
+        picked = order[: cfg.per_class]
+        novel = cfg.objects == "novel"
+        per_obj: dict[str, list[int]] = {}
+        for n, i in picked:
+            per_obj.setdefault(n, []).append(i)
+        split = {}
+        for n, idx in per_obj.items():
+            n_train = round(cfg.train_fraction * len(idx))
+            for k, i in enumerate(sorted(idx)):
+                split[(n, i)] = "novel" if novel else ("train" if k < n_train else "test")
+        n_grasp = 0
+        for key in picked:
+            take = n_grasp < cfg.grasping_per_class and split[key] in ("train", "novel")
+            n_grasp += take
+            chosen[key] = {"class": c, "split": split[key], "grasping": take}
+    return chosen
+
+
+def _physics_rows(work: Path, grasping: Sequence[tuple[str, int]],
+                  chosen: dict[tuple[str, int], dict[str, Any]], cfg: GenerateConfig
+                  ) -> dict[tuple[str, int], list[int]]:
+    """Which kept grasps get a physics trial: all, or the first physics_per_class of each
+    class (cloud order, then fitness order)."""
+    if cfg.physics == "none":
+        return {}
+    left = {c: cfg.physics_per_class for c in CLASSES}
+    rows: dict[tuple[str, int], list[int]] = {}
+    for key in grasping:
+        lab = _load(_job_file(work, "label", *key))
+        kept = np.flatnonzero(lab["kept"])
+        kept = kept[np.argsort(-lab["fitness"][kept], kind="stable")]
+        if cfg.physics == "sample":
+            c = chosen[key]["class"]
+            kept = kept[: left[c]]
+            left[c] -= len(kept)
+        if len(kept):
+            rows[key] = sorted(int(k) for k in kept)
+    return rows
+
+
+def _assemble(catalogue: Catalogue, work: Path, by_class: dict[str, list[str]],
+              chosen: dict[tuple[str, int], dict[str, Any]]) -> dict[str, dict[str, np.ndarray]]:
+    from .schema import GROUPS
+
+    names = [n for c in CLASSES for n in by_class.get(c, [])]
+    obj_id = {n: k for k, n in enumerate(names)}
+    cols: dict[str, dict[str, list[Any]]] = {g: {f.name: [] for f in fs}
+                                              for g, fs in GROUPS.items()}
+    o = cols["objects"]
+    v_off = f_off = 0
+    for n in names:
+        e = catalogue.entry(n)
+        mesh = catalogue.mesh(n)
+        v, f = np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.int32)
+        for k, val in (("name", n), ("class_id", class_id(e.class_name)),
+                       ("source", e.template or "imported"), ("set", e.set),
+                       ("mesh_sha256", e.sha256), ("mass", e.mass), ("friction", e.friction),
+                       ("vertex_offset", v_off), ("vertex_count", len(v)),
+                       ("face_offset", f_off), ("face_count", len(f))):
+            o[k].append(val)
+        cols["mesh_vertices"]["position"].extend(v)
+        cols["mesh_faces"]["vertices"].extend(f)
+        v_off, f_off = v_off + len(v), f_off + len(f)
+    keys = sorted(chosen, key=lambda k: (class_id(chosen[k]["class"]), obj_id[k[0]], k[1]))
+    cl, gr = cols["clouds"], cols["grasps"]
+    for row, (n, i) in enumerate(keys):
+        c = _load(_job_file(work, "capture", n, i))
+        info = chosen[(n, i)]
+        vals = {"points": c["points"], "normals": c["normals"],
+                "class_id": class_id(info["class"]), "object_id": obj_id[n],
+                "capture_index": i, "seed": _seed_key(n, i), "object_pose": c["object_pose"],
+                "camera_pose": c["camera_pose"], "n_raw_points": int(c["n_raw"]),
+                "filled": bool(c["filled"]), "split": info["split"],
+                "grasping": info["grasping"], "centre": c["centre"], "scale": c["scale"],
+                "grasp_offset": len(gr["cloud_index"])}
+        count = 0
+        if info["grasping"]:
+            lab = _load(_job_file(work, "label", n, i))
+            pf = _job_file(work, "physics", n, i)
+            physics = _load(pf)["physics"] if pf.exists() else lab["physics"]
+            count = len(lab["fitness"])
+            gr["cloud_index"].extend([row] * count)
+            gr["point_index"].extend(lab["index"])
+            gr["position"].extend(lab["position"])
+            gr["quaternion"].extend(lab["quaternion"])
+            gr["width"].extend(lab["width"])
+            gr["fitness"].extend(lab["fitness"])
+            gr["terms"].extend(lab["factors"])
+            gr["collision_free"].extend(~lab["colliding"])
+            gr["kept"].extend(lab["kept"])
+            gr["physics"].extend(physics)
+        vals["grasp_count"] = count
+        for k, val in vals.items():
+            cl[k].append(val)
+    arrays: dict[str, dict[str, np.ndarray]] = {}
+    for g, fs in GROUPS.items():
+        arrays[g] = {f.name: np.asarray(cols[g][f.name], dtype=f.dtype).reshape(-1, *f.shape)
+                     for f in fs}
+    return arrays
+
+
+def _seed_key(name: str, index: int) -> int:
+    """The identity of a capture's seed as one integer (name key xor index)."""
+    return name_key(name) ^ int(index)
+
+
+def _git_revision() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).parent, timeout=5, check=False)
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
+def summarise(arrays: dict[str, dict[str, np.ndarray]],
+              usable: dict[tuple[str, int], bool] | None = None,
+              wall: float | None = None) -> dict[str, Any]:
+    """Counts per class and split, fill and discard rates, grasps per cloud."""
+    cl, gr = arrays["clouds"], arrays["grasps"]
+    per_class: dict[str, dict[str, int]] = {}
+    for k, c in enumerate(CLASSES):
+        m = cl["class_id"] == k
+        if not m.any():
+            continue
+        splits = cl["split"][m].astype(str)
+        per_class[c] = {s: int((splits == s).sum()) for s in ("train", "test", "novel")
+                        if (splits == s).any()}
+    out: dict[str, Any] = {
+        "clouds": len(cl["points"]), "objects": len(arrays["objects"]["name"]),
+        "per_class": per_class,
+        "filled": int(cl["filled"].sum()),
+        "grasping_clouds": int(cl["grasping"].sum()),
+        "grasps": len(gr["fitness"]), "kept_grasps": int(gr["kept"].sum()),
+        "grasps_per_labelled_cloud": round(float(cl["grasp_count"][cl["grasping"]].mean()), 1)
+        if cl["grasping"].any() else 0.0,
+        "physics_trials": int((gr["physics"] >= 0).sum()),
+        "physics_success": round(float((gr["physics"] == 1).sum()
+                                       / max((gr["physics"] >= 0).sum(), 1)), 4),
+    }
+    if usable is not None:
+        out["captures_rendered"] = len(usable)
+        out["captures_discarded"] = int(sum(not v for v in usable.values()))
+    if wall is not None:
+        out["wall_s"] = round(wall, 1)
+    return out
+
+
+# --------------------------------------------------------------------------- info, verify
+
+
+def info(path: str | Path) -> dict[str, Any]:
+    """Provenance, counts and statistics of a dataset file."""
+    from .h5io import config_of, read
+
+    arrays, attrs = read(path)
+    prov = {k: attrs[k] for k in ("dataset_name", "dataset_version", "schema_version",
+                                  "grasp_bench_version", "git_revision", "master_seed",
+                                  "config_hash", "content_hash", "collision_mesh")}
+    cfg = config_of(attrs)["generate"]
+    return {"file": str(path), "provenance": prov, "generate": cfg, **summarise(arrays)}
+
+
+def verify(catalogue: Catalogue, path: str | Path, samples: int, seed: int = 0
+           ) -> dict[str, Any]:
+    """Regenerate ``samples`` random clouds (and their grasps) of a file from its recorded
+    config and compare them field by field; returns the mismatches by sample."""
+    import tempfile
+
+    from .h5io import read
+
+    arrays, attrs = read(path)
+    cl, gr = arrays["clouds"], arrays["grasps"]
+    names = arrays["objects"]["name"].astype(str)
+    rng = np.random.default_rng(seed)
+    rows = np.sort(rng.choice(len(cl["points"]), min(samples, len(cl["points"])),
+                              replace=False))
+    mismatches: dict[str, list[str]] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        work = Path(tmp)
+        config_json = attrs["config_json"]
+        base = (str(catalogue.root), str(work), config_json)
+        for r in progress(rows, desc="verify"):
+            name, index = names[cl["object_id"][r]], int(cl["capture_index"][r])
+            jid = _job_id(name, index)
+            capture_job((*base, jid))
+            c = _load(_job_file(work, "capture", name, index))
+            bad = [f for f, k in (("points", "points"), ("normals", "normals"),
+                                  ("object_pose", "object_pose"), ("camera_pose", "camera_pose"),
+                                  ("centre", "centre"), ("scale", "scale"))
+                   if k not in c or np.asarray(c[k], cl[f].dtype).tobytes() != cl[f][r].tobytes()]
+            if bool(c["filled"]) != bool(cl["filled"][r]):
+                bad.append("filled")
+            if cl["grasping"][r] and not bad:
+                label_job((*base, jid))
+                lab = _load(_job_file(work, "label", name, index))
+                s, n = int(cl["grasp_offset"][r]), int(cl["grasp_count"][r])
+                for f, k in (("position", "position"), ("quaternion", "quaternion"),
+                             ("width", "width"), ("fitness", "fitness"), ("terms", "factors"),
+                             ("kept", "kept")):
+                    mine = np.asarray(lab[k], dtype=gr[f].dtype)
+                    if mine.tobytes() != gr[f][s:s + n].tobytes():
+                        bad.append(f"grasps/{f}")
+            if bad:
+                mismatches[f"{name}#{index} (row {int(r)})"] = bad
+    return {"file": str(path), "samples": len(rows), "identical": len(rows) - len(mismatches),
+            "mismatches": mismatches}

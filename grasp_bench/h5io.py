@@ -1,0 +1,95 @@
+"""Reading and writing dataset files in the layout of schema.py, and their content hash.
+
+A file is written to ``PATH.part`` and renamed when complete, so the output path never
+holds a half-written file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .errors import GraspBenchError, SchemaError
+from .schema import GROUPS, check_arrays, check_attrs
+
+Arrays = dict[str, dict[str, np.ndarray]]
+
+
+def content_hash(arrays: Arrays) -> str:
+    """sha256 over every field in schema order: its name, dtype, shape and C-order bytes.
+    Independent of HDF5 chunking, compression and of the order the file was written in."""
+    h = hashlib.sha256()
+    for g, fields in GROUPS.items():
+        for f in fields:
+            a = np.ascontiguousarray(arrays[g][f.name])
+            h.update(f"{g}/{f.name}|{a.dtype.str}|{a.shape}|".encode())
+            h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def write(path: str | Path, arrays: Arrays, attrs: dict[str, Any]) -> Path:
+    """Write a dataset file; ``attrs`` gets its ``content_hash`` added. Returns the path."""
+    import h5py
+
+    check_arrays(arrays)
+    path = Path(path)
+    part = path.with_name(path.name + ".part")
+    full = {**attrs, "content_hash": content_hash(arrays)}
+    check_attrs(full)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with h5py.File(part, "w") as f:
+            for k, v in full.items():
+                f.attrs[k] = v
+            for g, fields in GROUPS.items():
+                grp = f.create_group(g)
+                for fd in fields:
+                    a = arrays[g][fd.name]
+                    grp.create_dataset(fd.name, data=a, chunks=True if a.size else None)
+        os.replace(part, path)
+    except OSError as exc:
+        part.unlink(missing_ok=True)
+        raise GraspBenchError(f"cannot write {path}: {exc.strerror or exc}") from None
+    return path
+
+
+def read(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
+    """All arrays and root attributes of a dataset file, checked against the schema."""
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        raise GraspBenchError(f"{path}: no such dataset file")
+    try:
+        with h5py.File(path, "r") as f:
+            attrs = {k: _plain(v) for k, v in f.attrs.items()}
+            arrays: Arrays = {}
+            for g, fields in GROUPS.items():
+                if g not in f:
+                    raise SchemaError(f"{path}: group {g}/ is missing")
+                arrays[g] = {fd.name: f[g][fd.name][()] for fd in fields if fd.name in f[g]}
+    except OSError as exc:
+        raise GraspBenchError(f"{path}: not a readable HDF5 file ({exc})") from None
+    check_attrs(attrs)
+    check_arrays(arrays)
+    return arrays, attrs
+
+
+def _plain(v: Any) -> Any:
+    """An HDF5 attribute as a plain Python value (str, int, float)."""
+    if isinstance(v, bytes):
+        return v.decode()
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def config_of(attrs: dict[str, Any]) -> dict[str, Any]:
+    """The generate config recorded in a file's attributes."""
+    data: dict[str, Any] = json.loads(attrs["config_json"])
+    return data

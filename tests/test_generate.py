@@ -1,0 +1,112 @@
+"""generate: the same bytes with any workers (Dask too), resumable after kill -9, verifiable."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from grasp_bench.cli import main
+from grasp_bench.generate import Runner, generate, load_generate_config, output_path, verify
+from grasp_bench.h5io import content_hash, read
+from grasp_bench.schema import schema_markdown
+
+TINY = load_generate_config("tiny")
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _hash(path: Path) -> str:
+    with h5py.File(path, "r") as f:
+        return str(f.attrs["content_hash"])
+
+
+@pytest.fixture(scope="module")
+def tiny(catalogue, tmp_path_factory):
+    out, summary = generate(catalogue, TINY, tmp_path_factory.mktemp("tiny1"))
+    return out, summary
+
+
+def test_same_hash_twice_with_one_and_two_workers_and_on_dask(catalogue, tiny, tmp_path):
+    from distributed import Client, LocalCluster
+
+    first, summary = tiny
+    assert summary["clouds"] == 24 and summary["grasping_clouds"] == 8
+    again, _ = generate(catalogue, TINY, tmp_path / "again")
+    two, _ = generate(catalogue, TINY, tmp_path / "two", runner=Runner(workers=2))
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        dask, _ = generate(catalogue, TINY, tmp_path / "dask", runner=Runner(client=client))
+    hashes = {_hash(p) for p in (first, again, two, dask)}
+    assert len(hashes) == 1
+    arrays, attrs = read(first)
+    assert content_hash(arrays) == attrs["content_hash"]
+
+
+def test_kill_minus_nine_then_resume_gives_the_same_bytes(tiny, tmp_path):
+    cmd = [sys.executable, "-m", "grasp_bench.cli", "generate", "--preset", "tiny",
+           "--out", str(tmp_path)]
+    env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
+    proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    jobs = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.1.0.work") / "jobs"
+    deadline = time.time() + 120
+    while time.time() < deadline and (not jobs.exists() or len(list(jobs.glob("*.npz"))) < 6):
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    done = len(list(jobs.glob("*.npz")))
+    assert 6 <= done < 32  # it was stopped part-way
+    assert not output_path(tmp_path, TINY).exists()
+    subprocess.run(cmd, env=env, cwd=ROOT, check=True, capture_output=True)
+    assert _hash(output_path(tmp_path, TINY)) == _hash(tiny[0])
+
+
+def test_verify_finds_exactly_the_changed_sample(catalogue, tiny, tmp_path):
+    path = tiny[0]
+    n = read(path)[0]["clouds"]["points"].shape[0]
+    assert verify(catalogue, path, n)["mismatches"] == {}
+    copy = tmp_path / "flipped.h5"
+    shutil.copy(path, copy)
+    with h5py.File(copy, "r+") as f:
+        f["clouds/points"][5, 100, 2] += np.float32(0.001)
+    r = verify(catalogue, copy, n)
+    assert list(r["mismatches"]) == [k for k in r["mismatches"] if "(row 5)" in k]
+    assert len(r["mismatches"]) == 1 and r["mismatches"][next(iter(r["mismatches"]))] == ["points"]
+
+
+def test_other_settings_on_the_same_output_are_refused(catalogue, tmp_path):
+    import dataclasses
+
+    from grasp_bench.errors import ConfigError
+
+    generate(catalogue, TINY, tmp_path)
+    with pytest.raises(ConfigError, match="per_class"):
+        generate(catalogue, dataclasses.replace(TINY, per_class=2), tmp_path)
+
+
+def test_schema_document_is_current():
+    assert (ROOT / "docs" / "SCHEMA.md").read_text() == schema_markdown(), (
+        "docs/SCHEMA.md is stale: run grasp-bench schema --out docs/SCHEMA.md")
+
+
+def test_info_json_and_bad_presets(tiny):
+    runner = CliRunner()
+    r = runner.invoke(main, ["info", str(tiny[0]), "--json"])
+    assert r.exit_code == 0, r.output
+    data = json.loads(r.output)
+    assert data["provenance"]["content_hash"] == _hash(tiny[0])
+    assert data["clouds"] == 24 and data["per_class"]["ball"] == {"train": 2, "test": 1}
+    r = runner.invoke(main, ["generate", "--preset", "huge", "--out", "x"])
+    assert r.exit_code == 2 and "valid presets are: novel, small, thesis, tiny" in r.output
+    r = runner.invoke(main, ["info", "/no/such.h5"])
+    assert r.exit_code == 2 and "no such dataset file" in r.output
