@@ -135,7 +135,6 @@ def _load(path: Path) -> dict[str, np.ndarray]:
 def capture_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool]:
     """Capture (object, index) and store the processed cloud; returns (name, index, usable)."""
     from .capture import capture, capture_seed
-    from .catalogue import Catalogue
     from .preprocess import normalise
 
     cat_dir, work_dir, config_json, index_name = args[0], args[1], args[2], args[3]
@@ -144,7 +143,7 @@ def capture_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool]:
     out = _job_file(Path(work_dir), "capture", name, index)
     if out.exists():
         return name, index, bool(_load(out)["usable"])
-    cat = Catalogue.load(cat_dir)
+    cat = _catalogue(cat_dir)
     cap = capture(cat, name, res.capture, capture_seed(res.cfg.master_seed, name, index))
     p = cap.processed
     data: dict[str, Any] = {"usable": p.points is not None, "n_raw": cap.raw.shape[0],
@@ -161,7 +160,6 @@ def capture_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool]:
 def label_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
     """Anneal grasps on a stored cloud; returns (name, index, kept grasps)."""
     from .annealing import label_cloud
-    from .catalogue import Catalogue
     from .scene import posed_mesh
 
     cat_dir, work_dir, config_json, index_name = args[0], args[1], args[2], args[3]
@@ -170,7 +168,7 @@ def label_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
     out = _job_file(Path(work_dir), "label", name, index)
     if out.exists():
         return name, index, int(_load(out)["kept"].sum())
-    cat = Catalogue.load(cat_dir)
+    cat = _catalogue(cat_dir)
     c = _load(_job_file(Path(work_dir), "capture", name, index))
     rng = np.random.default_rng(seed_for(res.cfg.master_seed, name, index, "label"))
     lab = label_cloud(c["points"], c["normals"], res.label, rng,
@@ -184,26 +182,35 @@ def label_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
 
 
 def physics_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
-    """Execute the kept grasps of one labelled cloud chosen for physics (rows in ``extra``)."""
-    from .catalogue import Catalogue
+    """Execute one kept grasp (row ``r`` of a labelled cloud) in physics; returns (name,
+    index, success). One job a grasp, so that the trials spread evenly over the workers."""
     from .physics import grasp_trial
 
     cat_dir, work_dir, config_json, index_name = args[0], args[1], args[2], args[3]
-    name, index, rows = _split_id(index_name, with_rows=True)
+    name, index, (row,) = _split_id(index_name, with_rows=True)
     res = _resolved_from_json(config_json)
-    out = _job_file(Path(work_dir), "physics", name, index)
+    out = _job_file(Path(work_dir), f"physics-{name}-{index:05d}", "grasp", row)
     if out.exists():
-        return name, index, int((_load(out)["physics"] >= 0).sum())
-    cat = Catalogue.load(cat_dir)
+        return name, index, int(_load(out)["success"])
+    cat = _catalogue(cat_dir)
     c = _load(_job_file(Path(work_dir), "capture", name, index))
     lab = _load(_job_file(Path(work_dir), "label", name, index))
-    physics = np.full(len(lab["fitness"]), -1, dtype=np.int8)
-    for i in rows:
-        r = grasp_trial(cat, name, c["object_pose"], lab["position"][i], lab["quaternion"][i],
-                        float(lab["width"][i]), res.label.gripper)
-        physics[i] = int(r.success)
-    _save(out, {"physics": physics})
-    return name, index, len(rows)
+    r = grasp_trial(cat, name, c["object_pose"], lab["position"][row], lab["quaternion"][row],
+                    float(lab["width"][row]), res.label.gripper)
+    _save(out, {"success": np.int8(r.success), "lift": np.float32(r.lift)})
+    return name, index, int(r.success)
+
+
+_CATALOGUES: dict[str, Catalogue] = {}
+
+
+def _catalogue(root: str) -> Catalogue:
+    """The catalogue at ``root``, loaded once per worker process."""
+    if root not in _CATALOGUES:
+        from .catalogue import Catalogue
+
+        _CATALOGUES[root] = Catalogue.load(root)
+    return _CATALOGUES[root]
 
 
 def _job_id(name: str, index: int, rows: Sequence[int] = ()) -> str:
@@ -245,6 +252,13 @@ class Runner:
         self.workers = workers
         self.scheduler = scheduler
         self.client = client
+        self._pool: Any = None
+
+    def close(self) -> None:
+        """Stop the local worker processes (started once, on first use, for every stage)."""
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
 
     def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any], desc: str) -> list[Any]:
         if not jobs:
@@ -255,8 +269,9 @@ class Runner:
             return [fn(j) for j in progress(jobs, desc=desc)]
         from concurrent.futures import ProcessPoolExecutor
 
-        with ProcessPoolExecutor(self.workers) as pool:
-            return list(progress(pool.map(fn, jobs), total=len(jobs), desc=desc))
+        if self._pool is None:
+            self._pool = ProcessPoolExecutor(self.workers)
+        return list(progress(self._pool.map(fn, jobs), total=len(jobs), desc=desc))
 
     def _dask(self, fn: Callable[[Any], Any], jobs: Sequence[Any], desc: str) -> list[Any]:
         from distributed import Client, as_completed
@@ -314,6 +329,14 @@ def generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, *,
              runner: Runner | None = None) -> tuple[Path, dict[str, Any]]:
     """Make the dataset of ``cfg`` in ``out_dir``; return its path and a summary."""
     runner = runner or Runner()
+    try:
+        return _generate(catalogue, cfg, out_dir, runner)
+    finally:
+        runner.close()
+
+
+def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, runner: Runner
+              ) -> tuple[Path, dict[str, Any]]:
     t0 = time.perf_counter()
     res = resolve(cfg)
     config_json = res.as_json()
@@ -325,6 +348,8 @@ def generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, *,
         raise ConfigError(f"no objects of set {cfg.objects!r} in catalogue {catalogue.root}")
     base = (str(catalogue.root), str(work), config_json)
 
+    stages: dict[str, float] = {}
+    t_stage = time.perf_counter()
     # Captures: rounds of indices until every class has per_class usable clouds.
     usable: dict[tuple[str, int], bool] = {}
     rounds = {c: math.ceil(cfg.per_class / len(n)) for c, n in by_class.items()}
@@ -343,14 +368,20 @@ def generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, *,
         for c in short:
             rounds[c] += 1
     chosen = _choose(by_class, rounds, usable, cfg)
+    stages["captures"] = time.perf_counter() - t_stage
+    t_stage = time.perf_counter()
 
     # Labels, then physics, for the grasping set.
     grasping = [key for key, row in chosen.items() if row["grasping"]]
     runner.map(label_job, [(*base, _job_id(n, i)) for n, i in grasping], "labels")
+    stages["labels"] = time.perf_counter() - t_stage
+    t_stage = time.perf_counter()
     phys = _physics_rows(work, grasping, chosen, cfg)
-    runner.map(physics_job, [(*base, _job_id(n, i, rows)) for (n, i), rows in phys.items()],
-               "physics")
-    arrays = _assemble(catalogue, work, by_class, chosen)
+    runner.map(physics_job, [(*base, _job_id(n, i, [r])) for (n, i), rows in phys.items()
+                             for r in rows], "physics")
+    stages["physics"] = time.perf_counter() - t_stage
+    t_stage = time.perf_counter()
+    arrays = _assemble(catalogue, work, by_class, chosen, phys)
     from .h5io import write
 
     attrs = {"format": "grasp_bench-dataset", "dataset_name": cfg.name,
@@ -363,7 +394,9 @@ def generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, *,
 
     attrs["schema_version"] = SCHEMA_VERSION
     write(out, arrays, attrs)
+    stages["assemble"] = time.perf_counter() - t_stage
     summary = summarise(arrays, usable, time.perf_counter() - t0)
+    summary["stage_s"] = {k: round(v, 1) for k, v in stages.items()}
     summary["file"] = str(out)
     return out, summary
 
@@ -418,7 +451,8 @@ def _physics_rows(work: Path, grasping: Sequence[tuple[str, int]],
 
 
 def _assemble(catalogue: Catalogue, work: Path, by_class: dict[str, list[str]],
-              chosen: dict[tuple[str, int], dict[str, Any]]) -> dict[str, dict[str, np.ndarray]]:
+              chosen: dict[tuple[str, int], dict[str, Any]],
+              phys: dict[tuple[str, int], list[int]]) -> dict[str, dict[str, np.ndarray]]:
     from .schema import GROUPS
 
     names = [n for c in CLASSES for n in by_class.get(c, [])]
@@ -455,8 +489,9 @@ def _assemble(catalogue: Catalogue, work: Path, by_class: dict[str, list[str]],
         count = 0
         if info["grasping"]:
             lab = _load(_job_file(work, "label", n, i))
-            pf = _job_file(work, "physics", n, i)
-            physics = _load(pf)["physics"] if pf.exists() else lab["physics"]
+            physics = lab["physics"].copy()
+            for r in phys.get((n, i), []):
+                physics[r] = _load(_job_file(work, f"physics-{n}-{i:05d}", "grasp", r))["success"]
             count = len(lab["fitness"])
             gr["cloud_index"].extend([row] * count)
             gr["point_index"].extend(lab["index"])
