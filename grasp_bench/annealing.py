@@ -20,7 +20,7 @@ from .collision import CollisionScene
 from .config import require
 from .fitness import FitnessConfig, centre_factor, combine, factors
 from .gripper import GripperConfig, world_boxes
-from .transforms import canonical, quat_to_matrix
+from .transforms import canonical, quat_multiply, quat_to_matrix
 
 log = logging.getLogger(__name__)
 
@@ -152,15 +152,6 @@ def _random_rotation_steps(rng: np.random.Generator, n: int, sigma: float) -> np
     return np.concatenate([np.cos(angle / 2)[:, None], axis * np.sin(angle / 2)[:, None]], 1)
 
 
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton products a b of quaternions (n, 4), w-first."""
-    aw, ax, ay, az = a.T
-    bw, bx, by, bz = b.T
-    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
-                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw],
-                    axis=1)
-
-
 def _axes_to_quat(x: np.ndarray, roll: np.ndarray) -> np.ndarray:
     """Quaternions of grasp frames with approach ``x`` (n, 3) unit and a roll angle (n,) about
     it, from a reference closing axis perpendicular to x."""
@@ -251,7 +242,7 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
     for it in range(cfg.iterations):
         temp = cfg.t_start * decay**it
         scale = 0.1 + 0.9 * (temp - cfg.t_end) / max(cfg.t_start - cfg.t_end, 1e-12)
-        q_new = canonical(_quat_mul(_random_rotation_steps(rng, g, cfg.rot_step * scale), q))
+        q_new = canonical(quat_multiply(_random_rotation_steps(rng, g, cfg.rot_step * scale), q))
         w_new = np.clip(w + rng.standard_normal(g) * cfg.width_step * scale, 0.0, gc.max_width)
         u = rng.random(g)
         ok = reachable(q_new, cfg)

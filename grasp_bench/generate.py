@@ -8,8 +8,8 @@ kill -9) and started again with the same command does only what is missing. When
 is done, the results are assembled in identity order into ``NAME.h5.part`` and renamed.
 
 Balancing: each class gets ``per_class`` clouds from its objects, round-robin by capture
-index; an object is captured only as often as its class needs (plus one round more where
-captures were discarded), so nothing is rendered to be thrown away beyond that last round.
+index; an object is captured only as often as its class needs, plus the rounds that make up
+for discarded captures, so nothing is rendered to be thrown away beyond that last round.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ import numpy as np
 from . import __version__
 from .classes import CLASSES, class_id
 from .config import canonical_json, config_hash, load_preset, require
-from .errors import ConfigError
+from .errors import ConfigError, GraspBenchError
 from .logs import get_logger, progress
 from .meshes import write_atomic
 from .seeds import name_key, seed_for
@@ -54,8 +54,8 @@ class GenerateConfig:
     objects_per_class: int = 0
     #: Recognition clouds per class, balanced (the thesis: 572).
     per_class: int = 4
-    #: Share of each object's clouds in the train split (by capture index), the rest test.
-    train_fraction: float = 0.7
+    #: The split definition: splits/{splits}.toml (see splits/README.md).
+    splits: str = "v1"
     #: Clouds per class labelled with grasps (the thesis: 35), taken from the train split.
     grasping_per_class: int = 1
     #: Physics trials of the kept grasps: "none", "sample" (physics_per_class per class) or
@@ -68,7 +68,8 @@ class GenerateConfig:
     #: Overrides of the labeller preset (0: keep the preset's).
     n_grasps: int = 0
     iterations: int = 0
-    #: Extra capture rounds allowed per object to make up for discarded captures.
+    #: Extra capture passes allowed to make up for discarded captures (each pass adds the
+    #: rounds the class's discard rate so far says it needs).
     max_extra_rounds: int = 3
 
     def __post_init__(self) -> None:
@@ -76,7 +77,6 @@ class GenerateConfig:
                 "objects must be catalogue, novel or all")
         require(self.per_class >= 1 and self.grasping_per_class >= 0,
                 "need per_class >= 1 and grasping_per_class >= 0")
-        require(0.0 <= self.train_fraction <= 1.0, "train_fraction must be in [0, 1]")
         require(self.physics in ("none", "sample", "all"), "physics must be none, sample or all")
         require(self.objects_per_class >= 0 and self.physics_per_class >= 0
                 and self.max_extra_rounds >= 0 and self.n_grasps >= 0 and self.iterations >= 0,
@@ -94,11 +94,30 @@ class Resolved:
     cfg: GenerateConfig
     capture: Any
     label: Any
+    splits: dict[str, Any]
 
     def as_json(self) -> str:
         return canonical_json({"generate": dataclasses.asdict(self.cfg),
                                "capture": dataclasses.asdict(self.capture),
-                               "label": dataclasses.asdict(self.label)})
+                               "label": dataclasses.asdict(self.label),
+                               "splits": self.splits})
+
+
+SPLITS_DIR = Path(__file__).resolve().parent.parent / "splits"
+
+
+def load_splits(version: str) -> dict[str, Any]:
+    """A split definition, ``splits/{version}.toml``."""
+    from .config import load_toml
+
+    path = SPLITS_DIR / f"{version}.toml"
+    if not path.is_file():
+        valid = sorted(p.stem for p in SPLITS_DIR.glob("*.toml"))
+        raise ConfigError(f"unknown split definition {version!r}; valid: {', '.join(valid)}")
+    data = load_toml(path)
+    if data.get("rule") != "capture-index" or not 0 <= float(data.get("train_fraction", -1)) <= 1:
+        raise ConfigError(f"{path}: expected rule = 'capture-index' and train_fraction in [0, 1]")
+    return data
 
 
 def resolve(cfg: GenerateConfig) -> Resolved:
@@ -110,7 +129,7 @@ def resolve(cfg: GenerateConfig) -> Resolved:
         label = dataclasses.replace(label, n_grasps=cfg.n_grasps)
     if cfg.iterations:
         label = dataclasses.replace(label, iterations=cfg.iterations)
-    return Resolved(cfg, load_capture_config(cfg.capture_preset), label)
+    return Resolved(cfg, load_capture_config(cfg.capture_preset), label, load_splits(cfg.splits))
 
 
 # --------------------------------------------------------------------------- jobs
@@ -237,7 +256,8 @@ def _resolved_from_json(text: str) -> Resolved:
         data = json.loads(text)
         _RESOLVED_CACHE[text] = Resolved(from_dict(GenerateConfig, data["generate"]),
                                          from_dict(CaptureConfig, data["capture"]),
-                                         from_dict(AnnealConfig, data["label"]))
+                                         from_dict(AnnealConfig, data["label"]),
+                                         data["splits"])
     return _RESOLVED_CACHE[text]
 
 
@@ -331,6 +351,11 @@ def generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, *,
     runner = runner or Runner()
     try:
         return _generate(catalogue, cfg, out_dir, runner)
+    except OSError as exc:
+        raise GraspBenchError(
+            f"cannot write under {out_dir}: {exc.strerror or exc}; what was done is kept in "
+            "its .work folder: free space or fix the path and run the same command to resume"
+        ) from None
     finally:
         runner.close()
 
@@ -360,14 +385,21 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
         for name, index, ok in runner.map(capture_job, jobs, "captures"):
             usable[(name, index)] = ok
         done_rounds = dict(rounds)
-        short = [c for c, names in by_class.items()
-                 if sum(usable[(n, i)] for n in names for i in range(rounds[c]))
-                 < cfg.per_class]
+        have = {c: sum(usable[(n, i)] for n in names for i in range(rounds[c]))
+                for c, names in by_class.items()}
+        short = {c: cfg.per_class - h for c, h in have.items() if h < cfg.per_class}
         if not short:
             break
-        for c in short:
-            rounds[c] += 1
-    chosen = _choose(by_class, rounds, usable, cfg)
+        for c, missing in short.items():
+            # Enough rounds for the shortfall at this class's discard rate so far.
+            rate = have[c] / max(rounds[c] * len(by_class[c]), 1)
+            rounds[c] += max(1, math.ceil(missing / max(rate, 0.05) / len(by_class[c])))
+    chosen = _choose(by_class, rounds, usable, cfg, float(res.splits["train_fraction"]))
+    for c in by_class:
+        got = sum(1 for v in chosen.values() if v["class"] == c)
+        if got < cfg.per_class:
+            log.warning("class %s: %d of %d clouds (too many captures discarded)", c, got,
+                        cfg.per_class)
     stages["captures"] = time.perf_counter() - t_stage
     t_stage = time.perf_counter()
 
@@ -402,10 +434,11 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
 
 
 def _choose(by_class: dict[str, list[str]], rounds: dict[str, int],
-            usable: dict[tuple[str, int], bool], cfg: GenerateConfig
+            usable: dict[tuple[str, int], bool], cfg: GenerateConfig, train_fraction: float
             ) -> dict[tuple[str, int], dict[str, Any]]:
     """The clouds kept: per class the first per_class usable captures in (index, object)
-    order; per object the first train_fraction of its clouds (by index) are train; the first
+    order; per object the first train_fraction of its clouds (by index) are train (split
+    rule v1); the first
     grasping_per_class train clouds of each class (same order) form the grasping set."""
     chosen: dict[tuple[str, int], dict[str, Any]] = {}
     for c, names in by_class.items():
@@ -417,7 +450,7 @@ def _choose(by_class: dict[str, list[str]], rounds: dict[str, int],
             per_obj.setdefault(n, []).append(i)
         split = {}
         for n, idx in per_obj.items():
-            n_train = round(cfg.train_fraction * len(idx))
+            n_train = round(train_fraction * len(idx))
             for k, i in enumerate(sorted(idx)):
                 split[(n, i)] = "novel" if novel else ("train" if k < n_train else "test")
         n_grasp = 0

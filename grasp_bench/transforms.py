@@ -64,3 +64,13 @@ def pose_matrix(position: np.ndarray, q: np.ndarray) -> np.ndarray:
     m[..., :3, 3] = position
     m[..., 3, 3] = 1.0
     return m
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton products ``a b`` of quaternions (..., 4), w first, broadcast (not canonical:
+    pass the result through ``canonical`` for storage)."""
+    aw, ax, ay, az = np.moveaxis(np.asarray(a, dtype=np.float64), -1, 0)
+    bw, bx, by, bz = np.moveaxis(np.asarray(b, dtype=np.float64), -1, 0)
+    return np.stack([aw * bw - ax * bx - ay * by - az * bz, aw * bx + ax * bw + ay * bz - az * by,
+                     aw * by - ax * bz + ay * bw + az * bx, aw * bz + ax * by - ay * bx + az * bw],
+                    axis=-1)

@@ -28,3 +28,11 @@ def mug_solid():
     outer = m3.Manifold.cube((0.04, 0.008, 0.06), True).translate((0.055, 0, 0.05))
     hole = m3.Manifold.cube((0.03, 0.02, 0.04), True).translate((0.05, 0, 0.05))
     return cup + (outer - hole)
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset(catalogue, tmp_path_factory):
+    """The `tiny` preset generated once: (path, summary)."""
+    from grasp_bench.generate import generate, load_generate_config
+
+    return generate(catalogue, load_generate_config("tiny"), tmp_path_factory.mktemp("tiny"))

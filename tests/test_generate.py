@@ -30,10 +30,9 @@ def _hash(path: Path) -> str:
         return str(f.attrs["content_hash"])
 
 
-@pytest.fixture(scope="module")
-def tiny(catalogue, tmp_path_factory):
-    out, summary = generate(catalogue, TINY, tmp_path_factory.mktemp("tiny1"))
-    return out, summary
+@pytest.fixture()
+def tiny(tiny_dataset):
+    return tiny_dataset
 
 
 def test_same_hash_twice_with_one_and_two_workers_and_on_dask(catalogue, tiny, tmp_path):

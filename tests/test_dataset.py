@@ -1,0 +1,50 @@
+"""The PyTorch Dataset over a generated file: shapes, normalisation, grasp targets, workers."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grasp_bench.dataset import GraspDataset
+from grasp_bench.errors import GraspBenchError
+from grasp_bench.h5io import read
+
+
+def test_items_are_normalised_clouds_with_targets(tiny_dataset):
+    path, _ = tiny_dataset
+    arrays, _ = read(path)
+    train = GraspDataset(path, "train", as_torch=False)
+    test = GraspDataset(path, "test", as_torch=False)
+    assert len(train) == 16 and len(test) == 8
+    item = train[0]
+    assert item["points"].shape == (1024, 3) and item["points"].dtype == np.float32
+    assert np.abs(item["points"]).max() == pytest.approx(1.0, abs=1e-5)
+    assert item["points"][:, 2].min() >= 0
+    labelled = GraspDataset(path, "train", grasping_only=True, as_torch=False)
+    assert len(labelled) == 8
+    kept = int(arrays["grasps"]["kept"].sum())
+    assert sum(int(labelled[i]["labelled"].sum()) for i in range(len(labelled))) <= kept
+    targets = [labelled[i] for i in range(len(labelled))]
+    got = [t for t in targets if t["labelled"].any()]
+    assert got, "the tiny set has kept grasps"
+    q = got[0]["quaternion"][got[0]["labelled"]]
+    assert np.allclose(np.linalg.norm(q, axis=1), 1, atol=1e-5) and (q[:, 0] >= 0).all()
+
+
+def test_augmentation_and_torch_loader(tiny_dataset):
+    torch = pytest.importorskip("torch")
+    path, _ = tiny_dataset
+    plain = GraspDataset(path, "train", as_torch=False)[1]
+    aug = GraspDataset(path, "train", augment=True, seed=3, as_torch=False)[1]
+    # A rotation about z keeps each point's height and radius; jitter is at most 0.005.
+    assert np.abs(aug["points"][:, 2] - plain["points"][:, 2]).max() <= 0.005 + 1e-6
+    r0 = np.linalg.norm(plain["points"][:, :2], axis=1)
+    r1 = np.linalg.norm(aug["points"][:, :2], axis=1)
+    assert np.abs(r0 - r1).max() <= 0.0075
+    assert not np.allclose(aug["points"], plain["points"], atol=0.01)
+    loader = torch.utils.data.DataLoader(GraspDataset(path, "train"), batch_size=4,
+                                         num_workers=2)
+    batch = next(iter(loader))
+    assert batch["points"].shape == (4, 1024, 3) and batch["class_id"].dtype == torch.int64
+    with pytest.raises(GraspBenchError, match="unknown split"):
+        GraspDataset(path, "val")
