@@ -374,17 +374,23 @@ def labels_report(catalogue_dir: Path | None, out: Path, which: str, per_class: 
               help="Local worker processes.")
 @click.option("--scheduler", default=None,
               help="Dask scheduler address (tcp://HOST:PORT): run the jobs on that cluster.")
+@click.option("--real", "real", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Instead of a preset: a folder of real captures with a manifest.toml.")
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def generate_cmd(preset: str, out: Path, catalogue_dir: Path | None, workers: int,
-                 scheduler: str | None, as_json: bool) -> None:
-    """Generate a dataset from a preset: captures, labels, physics checks, one HDF5 file.
-    Stopped and started again with the same command, it resumes."""
+                 scheduler: str | None, real: Path | None, as_json: bool) -> None:
+    """Generate a dataset from a preset (captures, labels, physics checks) or from a folder
+    of real captures, into one HDF5 file. Stopped and started again with the same command,
+    it resumes."""
     from .catalogue import Catalogue
-    from .generate import Runner, generate, load_generate_config
+    from .generate import Runner, generate, generate_real, load_generate_config
 
-    cfg = load_generate_config(preset)
-    path, summary = generate(Catalogue.load(catalogue_dir), cfg, out,
-                             runner=Runner(workers, scheduler))
+    runner = Runner(workers, scheduler)
+    if real is not None:
+        path, summary = generate_real(real, out, runner=runner)
+    else:
+        path, summary = generate(Catalogue.load(catalogue_dir), load_generate_config(preset),
+                                 out, runner=runner)
     if as_json:
         _emit_json(summary)
         return

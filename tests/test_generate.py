@@ -109,3 +109,38 @@ def test_info_json_and_bad_presets(tiny):
     assert r.exit_code == 2 and "valid presets are: novel, small, thesis, tiny" in r.output
     r = runner.invoke(main, ["info", "/no/such.h5"])
     assert r.exit_code == 2 and "no such dataset file" in r.output
+
+
+def test_real_captures_folder_becomes_a_dataset(catalogue, tmp_path):
+    import open3d as o3d
+
+    from grasp_bench.camera import depth_png_bytes
+    from grasp_bench.capture import capture, capture_seed, load_capture_config
+
+    kinect = load_capture_config("kinect")
+    folder = tmp_path / "lab"
+    folder.mkdir()
+    a = capture(catalogue, "can_02", kinect, capture_seed(5, "can_02", 0))
+    pcd = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(a.raw.astype(np.float64)))
+    assert o3d.io.write_point_cloud(str(folder / "can.pcd"), pcd)
+    b = capture(catalogue, "ball_01", kinect, capture_seed(5, "ball_01", 0))
+    (folder / "ball.png").write_bytes(depth_png_bytes(b.depth))
+    cam = kinect.camera
+    (folder / "k.json").write_text(json.dumps({"fx": cam.fx, "fy": cam.fy, "cx": cam.cx,
+                                               "cy": cam.cy, "width": cam.width,
+                                               "height": cam.height, "depth_scale": 0.001}))
+    (folder / "manifest.toml").write_text(
+        'name = "lab-real"\n\n[[capture]]\nfile = "can.pcd"\nlabel = "vertical_cylinder"\n\n'
+        '[[capture]]\nfile = "ball.png"\nlabel = "ball"\nintrinsics = "k.json"\n'
+        'split = "train"\n')
+    r = CliRunner().invoke(main, ["generate", "--real", str(folder), "--out", str(tmp_path),
+                                  "--json"])
+    assert r.exit_code == 0, r.output
+    arrays, attrs = read(tmp_path / "lab-real-v0.1.0.h5")
+    assert arrays["clouds"]["points"].shape == (2, 1024, 3)
+    assert arrays["clouds"]["split"].astype(str).tolist() == ["test", "train"]
+    assert attrs["collision_mesh"] == "cloud"
+    assert len(arrays["grasps"]["fitness"]) == 240 and (arrays["grasps"]["physics"] == -1).all()
+    (folder / "manifest.toml").write_text('[[capture]]\nfile = "can.pcd"\nlabel = "mug"\n')
+    bad = CliRunner().invoke(main, ["generate", "--real", str(folder), "--out", str(tmp_path)])
+    assert bad.exit_code == 2 and "is not one of" in bad.output
