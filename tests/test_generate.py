@@ -144,3 +144,11 @@ def test_real_captures_folder_becomes_a_dataset(catalogue, tmp_path):
     (folder / "manifest.toml").write_text('[[capture]]\nfile = "can.pcd"\nlabel = "mug"\n')
     bad = CliRunner().invoke(main, ["generate", "--real", str(folder), "--out", str(tmp_path)])
     assert bad.exit_code == 2 and "is not one of" in bad.output
+
+
+def test_unwritable_output_is_a_one_line_error(tmp_path):
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    r = CliRunner().invoke(main, ["generate", "--preset", "tiny", "--out", str(blocker / "d")])
+    assert r.exit_code == 2
+    assert r.output.startswith("error: cannot write under") and r.output.count("\n") == 1
