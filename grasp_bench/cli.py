@@ -464,5 +464,39 @@ def schema_cmd(out: Path | None) -> None:
         click.echo(f"wrote {out}")
 
 
+def _baselines() -> dict[str, Any]:
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep for ep in entry_points(group="grasp_bench.baselines")}
+
+
+@main.command("baseline")
+@click.argument("name")
+@click.option("--preset", default="tiny", show_default=True,
+              help="The baseline's preset (tiny, cpu-small, thesis for the reference ones).")
+@click.option("--dataset", "dataset", type=click.Path(dir_okay=False, path_type=Path),
+              required=True, help="The dataset file to train on and predict.")
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("runs"), show_default=True,
+              help="Folder for the checkpoint and predictions.h5.")
+@click.option("--device", default="cpu", show_default=True, help="cpu or cuda.")
+@click.option("--checkpoint", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Load this checkpoint instead of training.")
+@click.option("--force", is_flag=True, help="Use a checkpoint trained on another dataset.")
+@click.option("--split", type=click.Choice(["train", "test", "novel"]), default="test",
+              show_default=True, help="The split to predict.")
+def baseline_cmd(name: str, preset: str, dataset: Path, out: Path, device: str,
+                 checkpoint: Path | None, force: bool, split: str) -> None:
+    """Train (or load) baseline NAME, predict a split, and report its accuracies. Baselines
+    are found through the entry-point group grasp_bench.baselines."""
+    found = _baselines()
+    if name not in found:
+        raise GraspBenchError(f"unknown baseline {name!r}; installed: "
+                              f"{', '.join(sorted(found)) or '(none)'}")
+    result = found[name].load()(preset=preset, dataset=dataset, out=out, device=device,
+                                checkpoint=checkpoint, force=force, split=split)
+    _emit_json(result)
+
+
 if __name__ == "__main__":  # pragma: no cover
     main()

@@ -2,8 +2,8 @@
 
 Each item is one cloud: the normalised 1024 points (x, y centred, z kept, divided by the
 recorded scale), its class id, and for clouds of the grasping set the per-point grasp targets
-of the thesis: for every point a grasp is centred on, its quaternion, width and fitness (the
-best kept grasp where several share a point), with a mask of the labelled points. Each
+of the thesis: for every point a grasp was annealed on, its fitness, and where that grasp was
+kept, its quaternion and width (the best grasp wins where several share a point), with masks. Each
 DataLoader worker opens its own read-only HDF5 handle.
 
 The thesis' augmentation (``augment=True``): a random rotation about the vertical axis and
@@ -29,7 +29,9 @@ class GraspDataset:
     ``split`` is train, test or novel; ``grasping_only`` keeps the labelled clouds only.
     Items are dicts of numpy arrays (or torch tensors with ``as_torch=True``):
     ``points`` (1024, 3) float32 normalised, ``class_id`` int64, ``quaternion`` (1024, 4),
-    ``width`` (1024,), ``fitness`` (1024,), ``labelled`` (1024,) bool, ``index`` the cloud row.
+    ``width`` (1024,), ``fitness`` (1024,) (of the best grasp annealed on each point),
+    ``annealed`` (1024,) bool (a grasp was annealed there), ``labelled`` (1024,) bool (a kept
+    grasp: quaternion and width are its), ``index`` the cloud row.
     """
 
     def __init__(self, path: str | Path, split: str = "train", *, grasping_only: bool = False,
@@ -79,16 +81,18 @@ class GraspDataset:
         width = np.zeros(len(x), np.float32)
         fitness = np.zeros(len(x), np.float32)
         labelled = np.zeros(len(x), bool)
+        annealed = np.zeros(len(x), bool)
         n = int(f["clouds/grasp_count"][r])
         if n:
             s = int(f["clouds/grasp_offset"][r])
             g = {k: f[f"grasps/{k}"][s:s + n] for k in ("point_index", "quaternion", "width",
                                                         "fitness", "kept")}
             order = np.argsort(g["fitness"], kind="stable")  # the best last: it wins
-            for k in order[g["kept"][order]]:
+            for k in order:
                 p = int(g["point_index"][k])
-                quat[p], width[p], fitness[p], labelled[p] = (g["quaternion"][k], g["width"][k],
-                                                              g["fitness"][k], True)
+                fitness[p], annealed[p] = g["fitness"][k], True
+                if g["kept"][k]:
+                    quat[p], width[p], labelled[p] = g["quaternion"][k], g["width"][k], True
         if self.augment:
             a = self.rng.uniform(0, 2 * np.pi)
             c, s_ = np.cos(a), np.sin(a)
@@ -99,7 +103,7 @@ class GraspDataset:
             quat = canonical(quat_multiply(qz, quat)).astype(np.float32)
         item = {"points": x.astype(np.float32), "class_id": np.int64(f["clouds/class_id"][r]),
                 "quaternion": quat, "width": width, "fitness": fitness, "labelled": labelled,
-                "index": np.int64(r)}
+                "annealed": annealed, "index": np.int64(r)}
         if self.as_torch:
             import torch
 

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .errors import GraspBenchError, SchemaError
-from .schema import GROUPS, check_arrays, check_attrs
+from .schema import GROUPS, PREDICTION_GROUPS, Field, check_arrays, check_attrs
 
 Arrays = dict[str, dict[str, np.ndarray]]
 
@@ -34,19 +34,36 @@ def content_hash(arrays: Arrays) -> str:
 
 def write(path: str | Path, arrays: Arrays, attrs: dict[str, Any]) -> Path:
     """Write a dataset file; ``attrs`` gets its ``content_hash`` added. Returns the path."""
+    full = {**attrs, "content_hash": content_hash(arrays)}
+    check_arrays(arrays)
+    check_attrs(full)
+    return _write(path, arrays, full, GROUPS)
+
+
+def write_predictions(path: str | Path, arrays: Arrays, attrs: dict[str, Any]) -> Path:
+    """Write a predictions file (schema.PREDICTION_GROUPS and PREDICTION_ATTRS)."""
+    check_arrays(arrays, PREDICTION_GROUPS)
+    check_attrs(attrs, predictions=True)
+    return _write(path, arrays, attrs, PREDICTION_GROUPS)
+
+
+def read_predictions(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
+    """A predictions file, checked against its layout."""
+    return _read(path, PREDICTION_GROUPS, predictions=True)
+
+
+def _write(path: str | Path, arrays: Arrays, full: dict[str, Any],
+           groups: dict[str, tuple[Field, ...]]) -> Path:
     import h5py
 
-    check_arrays(arrays)
     path = Path(path)
     part = path.with_name(path.name + ".part")
-    full = {**attrs, "content_hash": content_hash(arrays)}
-    check_attrs(full)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with h5py.File(part, "w") as f:
             for k, v in full.items():
                 f.attrs[k] = v
-            for g, fields in GROUPS.items():
+            for g, fields in groups.items():
                 grp = f.create_group(g)
                 for fd in fields:
                     a = arrays[g][fd.name]
@@ -60,6 +77,11 @@ def write(path: str | Path, arrays: Arrays, attrs: dict[str, Any]) -> Path:
 
 def read(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
     """All arrays and root attributes of a dataset file, checked against the schema."""
+    return _read(path, GROUPS, predictions=False)
+
+
+def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: bool
+          ) -> tuple[Arrays, dict[str, Any]]:
     import h5py
 
     path = Path(path)
@@ -69,14 +91,14 @@ def read(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
         with h5py.File(path, "r") as f:
             attrs = {k: _plain(v) for k, v in f.attrs.items()}
             arrays: Arrays = {}
-            for g, fields in GROUPS.items():
+            for g, fields in groups.items():
                 if g not in f:
                     raise SchemaError(f"{path}: group {g}/ is missing")
                 arrays[g] = {fd.name: f[g][fd.name][()] for fd in fields if fd.name in f[g]}
     except OSError as exc:
         raise GraspBenchError(f"{path}: not a readable HDF5 file ({exc})") from None
-    check_attrs(attrs)
-    check_arrays(arrays)
+    check_attrs(attrs, predictions)
+    check_arrays(arrays, groups)
     return arrays, attrs
 
 

@@ -104,16 +104,51 @@ ROOT_ATTRS: dict[str, str] = {
 }
 
 
+PREDICTIONS_FORMAT = "grasp_bench-predictions"
+
+#: predictions.h5: a model's answers for one split of one dataset version.
+PREDICTION_GROUPS: dict[str, tuple[Field, ...]] = {
+    "clouds": (
+        _f("cloud_index", "int32", (), "row in the dataset's clouds/"),
+        _f("class_scores", "float32", (8,), "a score per class (higher: more likely)"),
+        _f("predicted_class", "int8", (), "the predicted class id"),
+        _f("point_quaternion", "float32", (1024, 4), "per-point grasp rotation (w, x, y, z)"),
+        _f("point_width", "float32", (1024,), "per-point opening, metres"),
+        _f("point_fitness", "float32", (1024,), "per-point predicted fitness in [0, 1]"),
+    ),
+    "grasps": (
+        _f("cloud_index", "int32", (), "row in the dataset's clouds/"),
+        _f("rank", "int16", (), "0 for the model's best grasp of that cloud, then 1, 2, ..."),
+        _f("position", "float32", (3,), "grasp frame origin, world frame, metres"),
+        _f("quaternion", "float32", (4,), "grasp rotation (w, x, y, z), world frame"),
+        _f("width", "float32", (), "opening, metres"),
+        _f("score", "float32", (), "the model's score of the grasp"),
+    ),
+}
+
+PREDICTION_ATTRS: dict[str, str] = {
+    "format": f"always '{PREDICTIONS_FORMAT}'",
+    "schema_version": "version of this layout",
+    "dataset_name": "the dataset answered",
+    "dataset_version": "its version",
+    "dataset_content_hash": "its content hash: predictions are for exactly that file",
+    "split": "the split answered (train, test or novel)",
+    "model": "the model's name",
+    "grasp_bench_version": "package version that wrote the file",
+}
+
+
 def empty_arrays() -> dict[str, dict[str, np.ndarray]]:
     """Arrays of zero rows for every field."""
     return {g: {f.name: np.zeros((0, *f.shape), dtype=f.dtype) for f in fields}
             for g, fields in GROUPS.items()}
 
 
-def check_arrays(arrays: dict[str, dict[str, np.ndarray]]) -> None:
-    """Raise SchemaError unless ``arrays`` holds every field with its dtype and shape and the
-    same row count within each group."""
-    for g, fields in GROUPS.items():
+def check_arrays(arrays: dict[str, dict[str, np.ndarray]],
+                 groups: dict[str, tuple[Field, ...]] | None = None) -> None:
+    """Raise SchemaError unless ``arrays`` holds every field of ``groups`` (default: the
+    dataset's) with its dtype and shape and the same row count within each group."""
+    for g, fields in (GROUPS if groups is None else groups).items():
         if g not in arrays:
             raise SchemaError(f"group {g}/ is missing")
         rows = None
@@ -132,12 +167,13 @@ def check_arrays(arrays: dict[str, dict[str, np.ndarray]]) -> None:
             raise SchemaError(f"{g}/ has fields the schema does not know: {sorted(extra)}")
 
 
-def check_attrs(attrs: dict[str, Any]) -> None:
-    missing = [k for k in ROOT_ATTRS if k not in attrs]
+def check_attrs(attrs: dict[str, Any], predictions: bool = False) -> None:
+    spec, fmt = (PREDICTION_ATTRS, PREDICTIONS_FORMAT) if predictions else (ROOT_ATTRS, FORMAT)
+    missing = [k for k in spec if k not in attrs]
     if missing:
         raise SchemaError(f"root attributes missing: {missing}")
-    if attrs["format"] != FORMAT:
-        raise SchemaError(f"not a grasp_bench dataset (format {attrs['format']!r})")
+    if attrs["format"] != fmt:
+        raise SchemaError(f"not a {fmt} file (format {attrs['format']!r})")
 
 
 def schema_markdown() -> str:
@@ -152,6 +188,17 @@ def schema_markdown() -> str:
              "## Root attributes", "", "| attribute | meaning |", "|---|---|"]
     lines += [f"| `{k}` | {v} |" for k, v in ROOT_ATTRS.items()]
     for g, fields in GROUPS.items():
+        lines += ["", f"## `{g}/`", "", "| field | dtype | shape | meaning |",
+                  "|---|---|---|---|"]
+        for f in fields:
+            shape = "(rows" + "".join(f", {s}" for s in f.shape) + ")"
+            lines.append(f"| `{f.name}` | {f.dtype} | {shape} | {f.doc} |")
+    lines += ["", "# predictions.h5", "",
+              "A model's answers for one split of one dataset version, checked against this "
+              "layout and against the dataset (name, version, content hash, split) before "
+              "scoring.", "", "## Root attributes", "", "| attribute | meaning |", "|---|---|"]
+    lines += [f"| `{k}` | {v} |" for k, v in PREDICTION_ATTRS.items()]
+    for g, fields in PREDICTION_GROUPS.items():
         lines += ["", f"## `{g}/`", "", "| field | dtype | shape | meaning |",
                   "|---|---|---|---|"]
         for f in fields:

@@ -1,0 +1,2 @@
+"""The benchmark's reference baselines (GraspCaps and its ablation). They use grasp_bench's
+public API only, as an outside team's model would."""

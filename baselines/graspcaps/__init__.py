@@ -1,0 +1,1 @@
+"""GraspCaps (the thesis' network) and its ablation without the capsule module."""

@@ -1,0 +1,269 @@
+"""Training, checkpoints and prediction for GraspCaps and the ablated network, through
+grasp_bench's public API only (GraspDataset, h5io.write_predictions).
+
+Two stages as the thesis: the whole network on the recognition set (train split), then the
+feature extractor and capsules frozen and the heads trained on the grasping set. Adam,
+deterministic seeds, mixed precision on CUDA. Checkpoints are plain state dicts with their
+metadata, loaded with ``weights_only=True``, and record the content hash of the dataset they
+were trained on: another dataset is refused unless forced.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from grasp_bench import __version__
+from grasp_bench.config import load_toml
+from grasp_bench.dataset import GraspDataset
+from grasp_bench.errors import ConfigError, GraspBenchError
+from grasp_bench.h5io import read, write_predictions
+from grasp_bench.logs import progress
+from grasp_bench.schema import SCHEMA_VERSION
+
+from .loss import total_loss
+from .model import GraspNet, NetConfig
+
+PRESETS = Path(__file__).parent / "presets"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    batch: int = 8
+    lr: float = 1e-3
+    stage1_epochs: int = 10
+    stage2_epochs: int = 5
+    seed: int = 0
+    net: NetConfig = field(default_factory=NetConfig)
+    #: Test-time votes (the thesis: 7) and the fitness smoothing over 100 neighbours.
+    votes: int = 7
+    smooth_k: int = 100
+    #: Gaussian sigma of the smoothing, in normalised units (the cloud spans [-1, 1]).
+    smooth_sigma: float = 0.1
+    top_k: int = 5
+
+
+def load_preset(name: str) -> TrainConfig:
+    path = PRESETS / f"{name}.toml"
+    if not path.is_file():
+        valid = ", ".join(sorted(p.stem for p in PRESETS.glob("*.toml")))
+        raise ConfigError(f"unknown baseline preset {name!r}; valid presets are: {valid}")
+    data = load_toml(path)
+    net = data.pop("net", {})
+    net = {k: tuple(v) if isinstance(v, list) else v for k, v in net.items()}
+    return TrainConfig(**data, net=NetConfig(**net))
+
+
+def _loader(ds: GraspDataset, batch: int, shuffle: bool, seed: int) -> Any:
+    g = torch.Generator().manual_seed(seed)
+    return torch.utils.data.DataLoader(ds, batch_size=batch, shuffle=shuffle,  # type: ignore[arg-type]
+                                       generator=g, drop_last=False)
+
+
+def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc: str,
+            history: list[float]) -> None:
+    use_amp = device.startswith("cuda")
+    for _ in progress(range(epochs), desc=desc):
+        total, n = 0.0, 0
+        for batch in loader:
+            batch = {k: v.to(device) for k, v in batch.items()}
+            with torch.autocast("cuda", enabled=use_amp):
+                out = net(batch["points"], batch["class_id"])
+                terms = total_loss(out, batch, net.capsules)
+            opt.zero_grad()
+            terms["loss"].backward()
+            opt.step()
+            total += terms["loss"].item() * len(batch["points"])
+            n += len(batch["points"])
+        history.append(total / max(n, 1))
+
+
+def train(dataset: str | Path, cfg: TrainConfig, capsules: bool, device: str = "cpu"
+          ) -> tuple[GraspNet, dict[str, Any]]:
+    """Train on ``dataset``; returns the network and a record (losses per epoch, time)."""
+    torch.manual_seed(cfg.seed)
+    t0 = time.perf_counter()
+    net = GraspNet(cfg.net, capsules=capsules).to(device)
+    recog = GraspDataset(dataset, "train", augment=True, seed=cfg.seed)
+    if len(recog) == 0:
+        raise GraspBenchError(f"{dataset}: no train clouds")
+    history1: list[float] = []
+    history2: list[float] = []
+    opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
+    net.train()
+    _epochs(net, _loader(recog, cfg.batch, True, cfg.seed), opt, cfg.stage1_epochs, device,
+            "stage 1", history1)
+    # Stage 2: features and capsules frozen (batch-norm statistics too), heads trained.
+    frozen = [net.features] + ([net.caps] if capsules else [net.classifier])
+    for m in frozen:
+        m.eval()
+        for p in m.parameters():
+            p.requires_grad_(False)
+    grasping = GraspDataset(dataset, "train", grasping_only=True, augment=True, seed=cfg.seed)
+    heads = [p for p in net.parameters() if p.requires_grad]
+    opt = torch.optim.Adam(heads, lr=cfg.lr)
+    if len(grasping):
+        _epochs(net, _loader(grasping, cfg.batch, True, cfg.seed + 1), opt, cfg.stage2_epochs,
+                device, "stage 2", history2)
+    net.eval()
+    return net, {"stage1_loss": history1, "stage2_loss": history2,
+                 "train_s": round(time.perf_counter() - t0, 1)}
+
+
+def save_checkpoint(path: str | Path, net: GraspNet, cfg: TrainConfig, dataset: str | Path,
+                    record: dict[str, Any]) -> Path:
+    """A state dict with metadata (plain types only, so weights_only loading works)."""
+    _, attrs = read(dataset)
+    meta = {"model": "graspcaps" if net.capsules else "ablated",
+            "dataset_content_hash": attrs["content_hash"],
+            "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
+            "net": dataclasses.asdict(cfg.net), "grasp_bench_version": __version__,
+            "record": {k: v for k, v in record.items() if k != "history"}}
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    part = path.with_name(path.name + ".part")
+    torch.save({"state_dict": net.state_dict(), "meta": meta}, part)
+    part.replace(path)
+    return path
+
+
+def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
+                    ) -> tuple[GraspNet, dict[str, Any]]:
+    """Load a checkpoint (``weights_only=True``: no code is unpickled). One trained on another
+    dataset (content hash) is refused unless ``force``."""
+    try:
+        blob = torch.load(path, map_location="cpu", weights_only=True)
+    except (OSError, RuntimeError) as exc:
+        raise GraspBenchError(f"{path}: not a loadable checkpoint ({exc})") from None
+    meta = blob["meta"]
+    _, attrs = read(dataset)
+    if meta["dataset_content_hash"] != attrs["content_hash"] and not force:
+        raise GraspBenchError(
+            f"{path} was trained on {meta['dataset_name']} v{meta['dataset_version']} "
+            f"(content {meta['dataset_content_hash'][:12]}), not on {attrs['dataset_name']} "
+            f"v{attrs['dataset_version']} ({attrs['content_hash'][:12]}); retrain, or pass "
+            "--force to use it anyway")
+    fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
+                              for k, v in meta["net"].items()}
+    net_cfg = NetConfig(**fields)
+    net = GraspNet(net_cfg, capsules=meta["model"] == "graspcaps")
+    net.load_state_dict(blob["state_dict"])
+    net.eval()
+    return net, meta
+
+
+def smooth_fitness(points: np.ndarray, fitness: np.ndarray, k: int, sigma: float
+                   ) -> np.ndarray:
+    """Each point's fitness averaged over its k nearest neighbours with Gaussian weights."""
+    from scipy.spatial import cKDTree
+
+    k = min(k, len(points))
+    d, idx = cKDTree(points).query(points, k=k)
+    w = np.exp(-0.5 * (d / sigma) ** 2)
+    return (w * fitness[idx]).sum(axis=1) / w.sum(axis=1)
+
+
+@torch.no_grad()
+def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, out: str | Path,
+            device: str = "cpu") -> tuple[Path, dict[str, Any]]:
+    """Predictions for every cloud of ``split``, written as predictions.h5; returns the path
+    and accuracies (classification; fitness accuracy 1 - |y - y^| at annealed points).
+
+    Voting: the dataset stores the 1024 processed points, not the full cloud the thesis drew
+    its 7 subsets from, so the 7 votes are 7 augmented copies (rotation about z and jitter,
+    the training augmentation); the class is the mode of the votes.
+    """
+    net = net.to(device).eval()
+    plain = GraspDataset(dataset, split, as_torch=False)
+    votes = [GraspDataset(dataset, split, augment=True, seed=cfg.seed + 100 + v,
+                          as_torch=False) for v in range(cfg.votes)]
+    arrays, attrs = read(dataset)
+    clouds = arrays["clouds"]
+    rows: dict[str, list[Any]] = {k: [] for k in ("cloud_index", "class_scores",
+                                                  "predicted_class", "point_quaternion",
+                                                  "point_width", "point_fitness")}
+    grasps: dict[str, list[Any]] = {k: [] for k in ("cloud_index", "rank", "position",
+                                                   "quaternion", "width", "score")}
+    correct, fit_err = 0, []
+    for i in range(len(plain)):
+        item = plain[i]
+        pts = torch.as_tensor(item["points"])[None].to(device)
+        o = net(pts)
+        scores = o["class_scores"][0].float().cpu().numpy()
+        ballots = [int(net(torch.as_tensor(v[i]["points"])[None].to(device))["class_scores"]
+                       .argmax()) for v in votes]
+        pred = Counter(ballots).most_common(1)[0][0] if ballots else int(scores.argmax())
+        r = int(item["index"])
+        correct += pred == int(item["class_id"])
+        quality = o["quality"][0].float().cpu().numpy()
+        if item["annealed"].any():
+            fit_err.extend(np.abs(quality[item["annealed"]] - item["fitness"][item["annealed"]]))
+        smooth = smooth_fitness(item["points"], quality, cfg.smooth_k, cfg.smooth_sigma)
+        quat = o["quaternion"][0].float().cpu().numpy()
+        width = o["width"][0].float().cpu().numpy()
+        for k, v in (("cloud_index", r), ("class_scores", scores), ("predicted_class", pred),
+                     ("point_quaternion", quat), ("point_width", width),
+                     ("point_fitness", quality)):
+            rows[k].append(v)
+        centre, scale = clouds["centre"][r].astype(np.float64), float(clouds["scale"][r])
+        for rank, p in enumerate(np.argsort(-smooth, kind="stable")[: cfg.top_k]):
+            q = quat[p] * (1 if quat[p][0] >= 0 else -1)
+            for k, v in (("cloud_index", r), ("rank", rank),
+                         ("position", item["points"][p] * scale + centre), ("quaternion", q),
+                         ("width", width[p]), ("score", smooth[p])):
+                grasps[k].append(v)
+    from grasp_bench.schema import PREDICTION_GROUPS
+
+    data = {"clouds": rows, "grasps": grasps}
+    out_arrays = {g: {f.name: np.asarray(data[g][f.name], dtype=f.dtype).reshape(-1, *f.shape)
+                      for f in fs} for g, fs in PREDICTION_GROUPS.items()}
+    path = write_predictions(out, out_arrays, {
+        "format": "grasp_bench-predictions", "schema_version": SCHEMA_VERSION,
+        "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
+        "dataset_content_hash": attrs["content_hash"], "split": split,
+        "model": "graspcaps" if net.capsules else "ablated",
+        "grasp_bench_version": __version__})
+    n = max(len(plain), 1)
+    return path, {"split": split, "clouds": len(plain),
+                  "classification_accuracy": round(correct / n, 4),
+                  "fitness_accuracy": round(1 - float(np.mean(fit_err)), 4) if fit_err else None}
+
+
+def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: str = "cpu",
+        checkpoint: str | Path | None = None, force: bool = False, split: str = "test"
+        ) -> dict[str, Any]:
+    """Train (or load ``checkpoint``), predict ``split`` and report; what `grasp-bench
+    baseline` calls."""
+    if model not in ("graspcaps", "ablated"):
+        raise ConfigError(f"unknown model {model!r}; graspcaps or ablated")
+    if device.startswith("cuda") and not torch.cuda.is_available():
+        raise GraspBenchError("--device cuda asked for, but torch sees no CUDA device")
+    cfg = load_preset(preset)
+    out = Path(out)
+    if checkpoint is not None:
+        net, _ = load_checkpoint(checkpoint, dataset, force)
+        record: dict[str, Any] = {"checkpoint": str(checkpoint)}
+    else:
+        net, record = train(dataset, cfg, model == "graspcaps", device)
+        ckpt = save_checkpoint(out / f"{model}-{preset}.pt", net, cfg, dataset, record)
+        record["checkpoint"] = str(ckpt)
+    path, scores = predict(net, dataset, split, cfg, out / f"predictions-{model}-{split}.h5",
+                           device)
+    return {"model": model, "preset": preset, "predictions": str(path), **record, **scores}
+
+
+def graspcaps(**kwargs: Any) -> dict[str, Any]:
+    """The GraspCaps baseline (entry point ``grasp_bench.baselines: graspcaps``)."""
+    return run("graspcaps", **kwargs)
+
+
+def ablated(**kwargs: Any) -> dict[str, Any]:
+    """The ablated network (entry point ``grasp_bench.baselines: ablated``)."""
+    return run("ablated", **kwargs)

@@ -1,0 +1,85 @@
+"""The reference baselines: exact fast EdgeConv, training that learns, valid predictions,
+checkpoints that refuse another dataset."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from baselines.graspcaps.edgeconv import EdgeConv  # noqa: E402
+from baselines.graspcaps.loss import symmetric_rotation_loss  # noqa: E402
+from baselines.graspcaps.train import load_checkpoint, run  # noqa: E402
+from grasp_bench.errors import GraspBenchError  # noqa: E402
+from grasp_bench.h5io import read, read_predictions, write  # noqa: E402
+
+
+@pytest.mark.parametrize("train", [True, False])
+def test_fast_edgeconv_is_the_reference(train):
+    torch.manual_seed(0)
+    layer = EdgeConv(16, 32, 10).double()
+    with torch.no_grad():  # batch norm with negative scales and real statistics
+        layer.bn.weight.uniform_(-1, 1)
+        layer.bn.bias.normal_()
+        layer.bn.running_mean.normal_()
+        layer.bn.running_var.uniform_(0.5, 2)
+    layer.train(train)
+    x = torch.randn(3, 16, 200, dtype=torch.float64)
+    assert torch.allclose(layer.reference(x), layer.fast_forward(x), atol=1e-12, rtol=0)
+
+
+def test_rotation_loss_treats_the_flipped_grasp_as_equal():
+    q = torch.nn.functional.normalize(torch.randn(5, 4, dtype=torch.float64), dim=-1)
+    w, x, y, z = q.unbind(-1)
+    flipped = torch.stack([-x, w, z, -y], -1)  # q * (0, 1, 0, 0): turned by pi about x
+    assert torch.allclose(symmetric_rotation_loss(flipped, q), torch.zeros(5, dtype=q.dtype),
+                          atol=1e-12)
+    assert (symmetric_rotation_loss(torch.roll(q, 1, 0), q) > 0).any()
+
+
+@pytest.fixture(scope="module")
+def trained(tiny_dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    path, _ = tiny_dataset
+    return {m: run(m, "tiny", path, out, split="train") for m in ("graspcaps", "ablated")}
+
+
+@pytest.mark.parametrize("model", ["graspcaps", "ablated"])
+def test_tiny_training_learns_and_predicts(trained, tiny_dataset, model):
+    r = trained[model]
+    losses = r["stage1_loss"]
+    assert losses[-1] < 0.8 * losses[0]
+    # 16 train clouds of 8 classes: chance is 2 in 16; both networks separate them.
+    assert r["classification_accuracy"] >= 0.5
+    arrays, attrs = read_predictions(r["predictions"])
+    _, dattrs = read(tiny_dataset[0])
+    assert attrs["dataset_content_hash"] == dattrs["content_hash"]
+    assert len(arrays["clouds"]["cloud_index"]) == 16
+    assert (arrays["grasps"]["rank"] == 0).sum() == 16
+    q = arrays["grasps"]["quaternion"]
+    assert np.allclose(np.linalg.norm(q, axis=1), 1, atol=1e-5) and (q[:, 0] >= 0).all()
+
+
+def test_checkpoint_reloads_and_refuses_another_dataset(trained, tiny_dataset, tmp_path):
+    path, _ = tiny_dataset
+    ckpt = trained["ablated"]["checkpoint"]
+    again = run("ablated", "tiny", path, tmp_path, checkpoint=ckpt, split="train")
+    assert again["classification_accuracy"] == trained["ablated"]["classification_accuracy"]
+    arrays, attrs = read(path)
+    arrays["clouds"]["points"][0, 0, 0] += 0.001  # another dataset version
+    other = write(tmp_path / "other.h5", arrays, {k: v for k, v in attrs.items()
+                                                  if k != "content_hash"})
+    with pytest.raises(GraspBenchError, match="--force"):
+        load_checkpoint(ckpt, other)
+    _, meta = load_checkpoint(ckpt, other, force=True)
+    assert meta["dataset_content_hash"] == attrs["content_hash"]
+
+
+def test_baseline_cli_lists_what_is_installed(tiny_dataset):
+    from click.testing import CliRunner
+
+    from grasp_bench.cli import main
+
+    r = CliRunner().invoke(main, ["baseline", "nope", "--dataset", str(tiny_dataset[0])])
+    assert r.exit_code == 2 and "installed: ablated, graspcaps" in r.output
