@@ -16,16 +16,17 @@ from grasp_bench.h5io import read, read_predictions, write  # noqa: E402
 
 
 @pytest.mark.parametrize("train", [True, False])
-def test_fast_edgeconv_is_the_reference(train):
+@pytest.mark.parametrize("channels", [3, 16])  # 3: the first layer (k-d tree neighbours)
+def test_fast_edgeconv_is_the_reference(train, channels):
     torch.manual_seed(0)
-    layer = EdgeConv(16, 32, 10).double()
+    layer = EdgeConv(channels, 32, 10).double()
     with torch.no_grad():  # batch norm with negative scales and real statistics
         layer.bn.weight.uniform_(-1, 1)
         layer.bn.bias.normal_()
         layer.bn.running_mean.normal_()
         layer.bn.running_var.uniform_(0.5, 2)
     layer.train(train)
-    x = torch.randn(3, 16, 200, dtype=torch.float64)
+    x = torch.randn(3, channels, 200, dtype=torch.float64)
     assert torch.allclose(layer.reference(x), layer.fast_forward(x), atol=1e-12, rtol=0)
 
 

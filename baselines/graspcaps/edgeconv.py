@@ -12,7 +12,9 @@ norm, leaky ReLU, and the max over the k edges.
   max_j LReLU(a z_j + b) = LReLU(a max_j z_j + b) where a >= 0 and LReLU(a min_j z_j + b)
   where a < 0: the max is taken over the raw edges first (one max, with the channels of
   negative scale negated). In training mode batch norm needs the statistics of every edge,
-  so only the first lever applies.
+  so only the first lever applies. The neighbour search is fused into one pass and left
+  unsorted (every use of the neighbours is order-free, a max); on 3-D input (the first
+  layer) it is a k-d tree.
 """
 
 from __future__ import annotations
@@ -27,8 +29,27 @@ def knn(x: torch.Tensor, k: int) -> torch.Tensor:
     inner = -2 * torch.matmul(x.transpose(2, 1), x)
     sq = torch.sum(x**2, dim=1, keepdim=True)
     neg_dist = -sq - inner - sq.transpose(2, 1)
-    # Unsorted: the neighbour set is the same, and every use of it is order-free (a max).
-    return neg_dist.topk(k=k, dim=-1, sorted=False)[1]
+    return neg_dist.topk(k=k, dim=-1)[1]
+
+
+def knn_fast(x: torch.Tensor, k: int) -> torch.Tensor:
+    """The same neighbours as ``knn`` (up to floating-point ties), with one fused pass over
+    the (points x points) matrix: a row's ranking by -|x_i - x_j|^2 is its ranking by
+    2 x_i . x_j - |x_j|^2, since |x_i|^2 is the same along the row."""
+    sq = torch.sum(x**2, dim=1, keepdim=True)  # (b, 1, n)
+    score = torch.baddbmm(-sq, x.transpose(2, 1), x, alpha=2.0)
+    return score.topk(k=k, dim=-1, sorted=False)[1]
+
+
+def knn_xyz(x: torch.Tensor, k: int) -> torch.Tensor:
+    """The same neighbours for 3-D points (the first layer's input) from a k-d tree per
+    cloud (scipy), cheaper on a CPU than the full (points x points) matrix."""
+    import numpy as np
+    from scipy.spatial import cKDTree
+
+    pts = x.detach().transpose(1, 2).cpu().numpy()
+    idx = np.stack([cKDTree(p).query(p, k=k, workers=-1)[1] for p in pts])
+    return torch.as_tensor(idx, device=x.device)
 
 
 def _gather(x: torch.Tensor, idx: torch.Tensor) -> torch.Tensor:
@@ -58,7 +79,9 @@ class EdgeConv(nn.Module):
         return self.act(self.bn(self.conv(edges))).max(dim=-1)[0]
 
     def fast_forward(self, x: torch.Tensor, idx: torch.Tensor | None = None) -> torch.Tensor:
-        idx = knn(x, self.k) if idx is None else idx
+        if idx is None:
+            idx = knn_xyz(x, self.k) if x.shape[1] == 3 and x.device.type == "cpu" else (
+                knn_fast(x, self.k))
         b, c, n = x.shape
         w = self.conv.weight[:, :, 0, 0]  # (out, 2 in)
         w1, w2 = w[:, :c], w[:, c:]
