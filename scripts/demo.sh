@@ -2,8 +2,9 @@
 # The main job on the embedded default, end to end, after setting everything up.
 # Today: rebuild the object catalogue from its recipe, check it against the committed
 # manifest, draw its contact sheet, capture an object, label it with annealed grasps, check
-# the labels of the novel objects in physics, and generate, inspect and verify the `small`
-# dataset. Outputs go to outputs/ (ignored by git).
+# the labels of the novel objects in physics, generate, inspect and verify the `small`
+# dataset, and train GraspCaps (cpu-small) on it and predict its test split. Outputs go to
+# outputs/ (ignored by git).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -19,6 +20,9 @@ $gb labels report --objects novel --top 4 --spread 4 --workers 2 --out outputs/l
 $gb generate --preset small --workers 2 --out outputs/datasets
 $gb info outputs/datasets/grasp_bench-small-v0.1.0.h5
 $gb verify outputs/datasets/grasp_bench-small-v0.1.0.h5 --samples 3
+$gb baseline graspcaps --preset cpu-small --dataset outputs/datasets/grasp_bench-small-v0.1.0.h5 \
+    --out outputs/runs
 echo "demo: contact sheet in outputs/catalogue_sheet.png, a capture in outputs/capture_mug_01/,"
 echo "      grasps in outputs/labels_mug_01.png, a label-quality report in outputs/labels_novel/,"
-echo "      the small dataset in outputs/datasets/grasp_bench-small-v0.1.0.h5"
+echo "      the small dataset in outputs/datasets/grasp_bench-small-v0.1.0.h5,"
+echo "      GraspCaps trained on it and its test predictions in outputs/runs/"
