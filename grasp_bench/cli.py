@@ -364,6 +364,11 @@ def labels_report(catalogue_dir: Path | None, out: Path, which: str, per_class: 
                f"{s['kept_colliding_recheck']}; wrote {out}")
 
 
+def _echo_per_class(per_class: dict[str, dict[str, int]]) -> None:
+    for c, splits in per_class.items():
+        click.echo(f"  {c:<20} " + ", ".join(f"{k} {v}" for k, v in splits.items()))
+
+
 @main.command("generate")
 @click.option("--preset", default="tiny", show_default=True,
               help="Dataset preset name (tiny, small, thesis, novel) or a TOML file.")
@@ -400,8 +405,7 @@ def generate_cmd(preset: str, out: Path, catalogue_dir: Path | None, workers: in
                f"{summary['grasping_clouds']} labelled with {summary['grasps']} grasps "
                f"({summary['kept_grasps']} kept), {summary['physics_trials']} physics trials; "
                f"{summary['wall_s']} s")
-    for c, splits in summary["per_class"].items():
-        click.echo(f"  {c:<20} " + ", ".join(f"{k} {v}" for k, v in splits.items()))
+    _echo_per_class(summary["per_class"])
 
 
 @main.command("info")
@@ -423,8 +427,7 @@ def info_cmd(file: Path, as_json: bool) -> None:
     click.echo(f"  {data['clouds']} clouds of {data['objects']} objects, {data['filled']} topped "
                f"up; {data['grasping_clouds']} labelled, {data['grasps']} grasps "
                f"({data['kept_grasps']} kept), {data['physics_trials']} physics trials")
-    for c, splits in data["per_class"].items():
-        click.echo(f"  {c:<20} " + ", ".join(f"{k} {v}" for k, v in splits.items()))
+    _echo_per_class(data["per_class"])
 
 
 @main.command("verify")

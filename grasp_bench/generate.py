@@ -151,15 +151,22 @@ def _load(path: Path) -> dict[str, np.ndarray]:
         return {k: z[k] for k in z.files}
 
 
+def _job(args: tuple[str, str, str, str], kind: str
+         ) -> tuple[str, Path, Resolved, str, int, Path]:
+    """A job's (catalogue, work folder, config, object, capture index, result file)."""
+    cat_dir, work_dir, config_json, index_name = args
+    name, index = _split_id(index_name)
+    work = Path(work_dir)
+    return cat_dir, work, _resolved_from_json(config_json), name, index, _job_file(
+        work, kind, name, index)
+
+
 def capture_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool]:
     """Capture (object, index) and store the processed cloud; returns (name, index, usable)."""
     from .capture import capture, capture_seed
     from .preprocess import normalise
 
-    cat_dir, work_dir, config_json, index_name = args[0], args[1], args[2], args[3]
-    name, index = _split_id(index_name)
-    res = _resolved_from_json(config_json)
-    out = _job_file(Path(work_dir), "capture", name, index)
+    cat_dir, _, res, name, index, out = _job(args, "capture")
     if out.exists():
         return name, index, bool(_load(out)["usable"])
     cat = _catalogue(cat_dir)
@@ -181,14 +188,11 @@ def label_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
     from .annealing import label_cloud
     from .scene import posed_mesh
 
-    cat_dir, work_dir, config_json, index_name = args[0], args[1], args[2], args[3]
-    name, index = _split_id(index_name)
-    res = _resolved_from_json(config_json)
-    out = _job_file(Path(work_dir), "label", name, index)
+    cat_dir, work, res, name, index, out = _job(args, "label")
     if out.exists():
         return name, index, int(_load(out)["kept"].sum())
     cat = _catalogue(cat_dir)
-    c = _load(_job_file(Path(work_dir), "capture", name, index))
+    c = _load(_job_file(work, "capture", name, index))
     rng = np.random.default_rng(seed_for(res.cfg.master_seed, name, index, "label"))
     lab = label_cloud(c["points"], c["normals"], res.label, rng,
                       true_mesh=posed_mesh(cat, name, c["object_pose"]),

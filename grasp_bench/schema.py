@@ -176,6 +176,14 @@ def check_attrs(attrs: dict[str, Any], predictions: bool = False) -> None:
         raise SchemaError(f"not a {fmt} file (format {attrs['format']!r})")
 
 
+def _field_table(group: str, fields: tuple[Field, ...]) -> list[str]:
+    lines = ["", f"## `{group}/`", "", "| field | dtype | shape | meaning |", "|---|---|---|---|"]
+    for f in fields:
+        shape = "(rows" + "".join(f", {s}" for s in f.shape) + ")"
+        lines.append(f"| `{f.name}` | {f.dtype} | {shape} | {f.doc} |")
+    return lines
+
+
 def schema_markdown() -> str:
     """docs/SCHEMA.md: the layout, generated from this module."""
     lines = ["# Dataset file layout", "",
@@ -188,20 +196,12 @@ def schema_markdown() -> str:
              "## Root attributes", "", "| attribute | meaning |", "|---|---|"]
     lines += [f"| `{k}` | {v} |" for k, v in ROOT_ATTRS.items()]
     for g, fields in GROUPS.items():
-        lines += ["", f"## `{g}/`", "", "| field | dtype | shape | meaning |",
-                  "|---|---|---|---|"]
-        for f in fields:
-            shape = "(rows" + "".join(f", {s}" for s in f.shape) + ")"
-            lines.append(f"| `{f.name}` | {f.dtype} | {shape} | {f.doc} |")
+        lines += _field_table(g, fields)
     lines += ["", "# predictions.h5", "",
               "A model's answers for one split of one dataset version, checked against this "
               "layout and against the dataset (name, version, content hash, split) before "
               "scoring.", "", "## Root attributes", "", "| attribute | meaning |", "|---|---|"]
     lines += [f"| `{k}` | {v} |" for k, v in PREDICTION_ATTRS.items()]
     for g, fields in PREDICTION_GROUPS.items():
-        lines += ["", f"## `{g}/`", "", "| field | dtype | shape | meaning |",
-                  "|---|---|---|---|"]
-        for f in fields:
-            shape = "(rows" + "".join(f", {s}" for s in f.shape) + ")"
-            lines.append(f"| `{f.name}` | {f.dtype} | {shape} | {f.doc} |")
+        lines += _field_table(g, fields)
     return "\n".join(lines) + "\n"
