@@ -467,6 +467,49 @@ def schema_cmd(out: Path | None) -> None:
         click.echo(f"wrote {out}")
 
 
+@main.command("score")
+@click.argument("predictions", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--dataset", "dataset", type=click.Path(dir_okay=False, path_type=Path),
+              required=True, help="The dataset file the predictions answer.")
+@click.option("--split", type=click.Choice(["train", "test", "novel"]), default="test",
+              show_default=True)
+@click.option("--physics/--no-physics", default=True, show_default=True,
+              help="Execute each cloud's top grasp in pybullet (slow: about 0.3 s a grasp).")
+@catalogue_option
+@click.option("--json", "json_out", type=click.Path(dir_okay=False, path_type=Path),
+              default=None, help="Also write every metric to this JSON file.")
+def score_cmd(predictions: Path, dataset: Path, split: str, physics: bool,
+              catalogue_dir: Path | None, json_out: Path | None) -> None:
+    """Validate predictions.h5 against the dataset split and score it."""
+    from .catalogue import Catalogue
+    from .evaluate import Evaluator
+    from .meshes import write_atomic
+
+    ev = Evaluator(dataset, split)
+    cat = Catalogue.load(catalogue_dir) if physics else None
+    r = ev.score(predictions, physics=physics, catalogue=cat)
+
+    def fmt(rate: dict[str, Any] | None) -> str:
+        if rate is None or rate["rate"] is None:
+            return "-"
+        lo, hi = rate["ci95"]
+        return f"{100 * rate['rate']:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}] (n {rate['n']})"
+
+    click.echo(f"{r['model']} on {r['dataset']} {r['split']} ({r['clouds']} clouds)")
+    click.echo(f"  classification      {fmt(r['classification'])}")
+    for c, rate in r["classification_per_class"].items():
+        click.echo(f"    {c:<20}{fmt(rate)}")
+    fa, re = r["fitness_accuracy"], r["rotation_error_deg"]
+    click.echo(f"  fitness accuracy    {'-' if fa is None else f'{fa:.4f}'} "
+               f"({r['fitness_points']} points)")
+    click.echo(f"  rotation error      {'-' if re is None else f'{re:.1f} deg'} "
+               f"({r['rotation_points']} points)")
+    click.echo(f"  analytic success    {fmt(r['analytic_success'])}")
+    click.echo(f"  physics success     {fmt(r['physics_success'])}")
+    if json_out is not None:
+        write_atomic(json_out, json.dumps(r, indent=1))
+
+
 def _baselines() -> dict[str, Any]:
     from importlib.metadata import entry_points
 

@@ -94,6 +94,10 @@ def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: b
             for g, fields in groups.items():
                 if g not in f:
                     raise SchemaError(f"{path}: group {g}/ is missing")
+                extra = sorted(set(f[g].keys()) - {fd.name for fd in fields})
+                if extra:
+                    raise SchemaError(f"{path}: {g}/ has fields the layout does not know: "
+                                      f"{extra}")
                 arrays[g] = {fd.name: f[g][fd.name][()] for fd in fields if fd.name in f[g]}
     except OSError as exc:
         raise GraspBenchError(f"{path}: not a readable HDF5 file ({exc})") from None

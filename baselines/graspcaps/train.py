@@ -24,6 +24,7 @@ from grasp_bench import __version__
 from grasp_bench.config import load_toml
 from grasp_bench.dataset import GraspDataset
 from grasp_bench.errors import ConfigError, GraspBenchError
+from grasp_bench.evaluate import MAX_WIDTH
 from grasp_bench.h5io import read, write_predictions
 from grasp_bench.logs import progress
 from grasp_bench.schema import SCHEMA_VERSION
@@ -207,7 +208,8 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
             fit_err.extend(np.abs(quality[item["annealed"]] - item["fitness"][item["annealed"]]))
         smooth = smooth_fitness(item["points"], quality, cfg.smooth_k, cfg.smooth_sigma)
         quat = o["quaternion"][0].float().cpu().numpy()
-        width = o["width"][0].float().cpu().numpy()
+        # The head is unbounded above (softplus); the gripper is not: clip to its stroke.
+        width = np.clip(o["width"][0].float().cpu().numpy(), 0.0, MAX_WIDTH)
         for k, v in (("cloud_index", r), ("class_scores", scores), ("predicted_class", pred),
                      ("point_quaternion", quat), ("point_width", width),
                      ("point_fitness", quality)):

@@ -1,0 +1,120 @@
+"""The scorer: oracle predictions at the ceiling, random ones near chance, malformed files
+refused with one line."""
+
+from __future__ import annotations
+
+import shutil
+
+import h5py
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from grasp_bench.cli import main
+from grasp_bench.errors import SchemaError
+from grasp_bench.evaluate import Evaluator, oracle_predictions, random_predictions, wilson
+
+
+def test_wilson_interval():
+    lo, hi = wilson(7, 10)
+    assert lo < 0.7 < hi and round(lo, 3) == 0.397 and round(hi, 3) == 0.892
+    assert wilson(0, 0) == (0.0, 1.0)
+
+
+def test_oracle_scores_at_the_ceiling_and_random_near_chance(tiny_dataset, tmp_path):
+    path, _ = tiny_dataset
+    ev = Evaluator(path, "train")
+    oracle = ev.score(oracle_predictions(path, "train", tmp_path / "o.h5"), physics=False)
+    assert oracle["classification"]["rate"] == 1.0
+    assert oracle["fitness_accuracy"] == 1.0 and oracle["fitness_points"] == 128
+    assert oracle["rotation_error_deg"] < 0.1
+    rand = ev.score(random_predictions(path, "train", tmp_path / "r.h5"), physics=False)
+    assert rand["classification"]["rate"] <= 0.5
+    assert rand["fitness_accuracy"] < 0.8 and rand["rotation_error_deg"] > 30
+    assert rand["analytic_success"]["rate"] <= oracle["analytic_success"]["rate"]
+
+
+def test_physics_success_of_oracle_top_grasps(tiny_dataset, tmp_path, catalogue):
+    path, _ = tiny_dataset
+    ev = Evaluator(path, "train")
+    r = ev.score(oracle_predictions(path, "train", tmp_path / "o.h5"), catalogue=catalogue)
+    assert r["physics_success"]["n"] == 16
+    assert 0.0 <= r["physics_success"]["ci95"][0] <= r["physics_success"]["rate"]
+
+
+def _edit(src, dst, fn):
+    shutil.copy(src, dst)
+    with h5py.File(dst, "r+") as f:
+        fn(f)
+    return dst
+
+
+def _replace(name, value_fn):
+    def fn(f):
+        data = value_fn(f[name][()])
+        del f[name]
+        f[name] = data
+    return fn
+
+
+MALFORMED = {
+    "nan_fitness": _replace("clouds/point_fitness", lambda a: np.where(a == a, np.nan, a)),
+    "inf_position": _replace("grasps/position", lambda a: a + np.inf),
+    "non_unit_quaternion": _replace("grasps/quaternion", lambda a: a * 2),
+    "non_unit_point_quaternion": _replace("clouds/point_quaternion", lambda a: a * 0.5),
+    "width_beyond_stroke": _replace("grasps/width", lambda a: a + 1.0),
+    "negative_point_width": _replace("clouds/point_width", lambda a: a - 1.0),
+    "duplicate_cloud_index": _replace("clouds/cloud_index", lambda a: np.full_like(a, a[0])),
+    "cloud_index_out_of_split": _replace("clouds/cloud_index", lambda a: a + 1000),
+    "missing_field": lambda f: f.__delitem__("clouds/class_scores"),
+    "extra_field": lambda f: f.create_dataset("clouds/extra", data=np.zeros(16)),
+    "missing_group": lambda f: f.__delitem__("grasps"),
+    "wrong_dtype": _replace("clouds/predicted_class", lambda a: a.astype(np.float64)),
+    "wrong_shape": _replace("clouds/class_scores", lambda a: a[:, :4]),
+    "rows_disagree": _replace("clouds/class_scores", lambda a: a[:-1]),
+    "class_out_of_range": _replace("clouds/predicted_class", lambda a: a + 20),
+    "other_dataset_version": lambda f: f.attrs.__setitem__("dataset_content_hash", "0" * 64),
+    "other_split": lambda f: f.attrs.__setitem__("split", "test"),
+    "not_predictions": lambda f: f.attrs.__setitem__("format", "something-else"),
+    "missing_attribute": lambda f: f.attrs.__delitem__("model"),
+    "two_top_grasps": _replace("grasps/rank", lambda a: np.zeros_like(a)) ,
+    "grasp_for_unknown_cloud": _replace("grasps/cloud_index", lambda a: a + 1000),
+}
+
+
+@pytest.mark.parametrize("kind", sorted(MALFORMED))
+def test_malformed_predictions_are_refused_in_one_line(tiny_dataset, tmp_path, kind):
+    path, _ = tiny_dataset
+    good = oracle_predictions(path, "train", tmp_path / "good.h5")
+    if kind == "two_top_grasps":  # needs a second grasp per cloud to clash with
+        def fn(f):
+            for name in ("cloud_index", "rank", "position", "quaternion", "width", "score"):
+                a = f[f"grasps/{name}"][()]
+                del f[f"grasps/{name}"]
+                f[f"grasps/{name}"] = np.concatenate([a, a])
+        bad = _edit(good, tmp_path / "bad.h5", fn)
+    else:
+        bad = _edit(good, tmp_path / "bad.h5", MALFORMED[kind])
+    with pytest.raises(SchemaError):
+        Evaluator(path, "train").validate(bad)
+    r = CliRunner().invoke(main, ["score", str(bad), "--dataset", str(path), "--split", "train",
+                                  "--no-physics"])
+    assert r.exit_code == 2, (kind, r.output)
+    assert r.output.startswith("error: ") and r.output.count("\n") == 1, r.output
+
+
+@pytest.mark.parametrize("kind", ["empty", "not_hdf5", "truncated", "absent"])
+def test_unreadable_predictions_are_refused_in_one_line(tiny_dataset, tmp_path, kind):
+    path, _ = tiny_dataset
+    bad = tmp_path / "bad.h5"
+    if kind == "empty":
+        bad.write_bytes(b"")
+    elif kind == "not_hdf5":
+        bad.write_text("hello")
+    elif kind == "truncated":
+        good = oracle_predictions(path, "train", tmp_path / "good.h5")
+        bad.write_bytes(good.read_bytes()[:2000])
+    r = CliRunner().invoke(main, ["score", str(bad), "--dataset", str(path), "--split", "train",
+                                  "--no-physics"])
+    assert r.exit_code == 2 and r.output.startswith("error: ") and r.output.count("\n") == 1, (
+        kind, r.output)
