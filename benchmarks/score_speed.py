@@ -1,0 +1,35 @@
+"""Usage: score_speed.py DATASET PREDICTIONS [SPLIT]. Time to score a predictions file with
+and without physics, and physics trials per second per core (one process)."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+
+from grasp_bench.catalogue import Catalogue
+from grasp_bench.evaluate import Evaluator
+
+
+def main(dataset: str, predictions: str, split: str = "test") -> None:
+    cat = Catalogue.load()
+    ev = Evaluator(dataset, split)
+    t0 = time.perf_counter()
+    ev.score(predictions, physics=False)
+    without = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    r = ev.score(predictions, physics=True, catalogue=cat)
+    with_physics = time.perf_counter() - t0
+    trials = r["physics_success"]["n"]
+    rate = trials / max(with_physics - without, 1e-9)
+    print(f"{split}: {r['clouds']} clouds scored in {without:.2f} s without physics, "
+          f"{with_physics:.2f} s with ({trials} trials, {rate:.2f} trials/s/core)")
+    print(json.dumps({"benchmark": "score_speed", "cores": os.cpu_count(), "split": split,
+                      "clouds": r["clouds"], "score_s_no_physics": round(without, 3),
+                      "score_s_physics": round(with_physics, 3), "physics_trials": trials,
+                      "physics_trials_per_s_per_core": round(rate, 3)}))
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:4])
