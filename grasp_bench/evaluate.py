@@ -20,9 +20,11 @@ import numpy as np
 from .classes import CLASSES
 from .errors import GraspBenchError, SchemaError
 from .h5io import config_of, read, read_predictions
+from .meshes import file_sha256
 
 if TYPE_CHECKING:
     from .catalogue import Catalogue
+    from .physics import GraspTrial
 
 #: The 2F-140's stroke: predicted widths must lie in [0, MAX_WIDTH] metres.
 MAX_WIDTH = 0.14
@@ -132,14 +134,32 @@ class Evaluator:
                      for c in range(k) if confusion[c].sum()}
         out: dict[str, Any] = {
             "model": str(pattrs["model"]), "dataset": f"{self.attrs['dataset_name']}@"
-            f"{self.attrs['dataset_version']}", "split": self.split, "clouds": len(rows),
+            f"{self.attrs['dataset_version']}", "dataset_content_hash": self.attrs["content_hash"],
+            "split": self.split, "predictions_sha256": file_sha256(path), "clouds": len(rows),
             "classification": _rate(int((truth == guess).sum()), len(rows)),
             "classification_per_class": per_class, "confusion": confusion.tolist(),
         }
         out.update(self._grasp_terms(pred, order))
         top = self._top_grasps(pred)
-        out["analytic_success"] = self._analytic(top)
-        out["physics_success"] = self._physics(top, catalogue) if physics else None
+        analytic = self._analytic(top)
+        trials = self._physics(top, catalogue) if physics else None
+        classes = self.arrays["clouds"]["class_id"]
+        out["analytic_success"] = _rate(sum(analytic), len(top))
+        out["physics_success"] = (_rate(sum(t.success for t in trials), len(top))
+                                  if trials is not None else None)
+        out["success_per_class"] = {}
+        for c in range(k):
+            mine = [j for j, g in enumerate(top) if int(classes[g[0]]) == c]
+            if mine:
+                out["success_per_class"][CLASSES[c]] = {
+                    "analytic": _rate(sum(analytic[j] for j in mine), len(mine)),
+                    "physics": _rate(sum(trials[j].success for j in mine), len(mine))
+                    if trials is not None else None}
+        out["top_grasps"] = [
+            {"cloud_index": g[0], "analytic": analytic[j],
+             "physics": None if trials is None else trials[j].success,
+             "infeasible": None if trials is None else trials[j].infeasible}
+            for j, g in enumerate(top)]
         return out
 
     def _grasp_terms(self, pred: dict[str, Any], order: np.ndarray) -> dict[str, Any]:
@@ -171,7 +191,7 @@ class Evaluator:
         return [(int(gr["cloud_index"][i]), gr["position"][i].astype(np.float64),
                  gr["quaternion"][i].astype(np.float64), float(gr["width"][i])) for i in top]
 
-    def _analytic(self, top: list[tuple[int, np.ndarray, np.ndarray, float]]) -> dict[str, Any]:
+    def _analytic(self, top: list[tuple[int, np.ndarray, np.ndarray, float]]) -> list[bool]:
         from .annealing import AnnealConfig
         from .collision import CollisionScene
         from .config import from_dict
@@ -180,7 +200,7 @@ class Evaluator:
 
         cfg_json = config_of(self.attrs)
         label = from_dict(AnnealConfig, cfg_json["label"])
-        ok = 0
+        ok = []
         for r, pos, q, w in top:
             v, f = self._true_mesh(r)
             centres, rot, half = world_boxes(pos[None], q[None], np.array([w]), label.gripper)
@@ -191,8 +211,8 @@ class Evaluator:
             i = int(np.argmin(((pts - pos) ** 2).sum(axis=1)))
             fit = combine(factors(pts, normals, np.array([i]), q[None], np.array([w]),
                                   label.fitness, label.gripper), np.array([hit]), label.fitness)
-            ok += bool(not hit and fit[0] >= label.threshold)
-        return _rate(ok, len(top))
+            ok.append(bool(not hit and fit[0] >= label.threshold))
+        return ok
 
     def _true_mesh(self, r: int) -> tuple[np.ndarray, np.ndarray]:
         o = self.arrays["objects"]
@@ -207,22 +227,23 @@ class Evaluator:
         return v @ pose[:3, :3].T + pose[:3, 3], self.arrays["mesh_faces"]["vertices"][fs:fs + fn]
 
     def _physics(self, top: list[tuple[int, np.ndarray, np.ndarray, float]],
-                 catalogue: Catalogue | None) -> dict[str, Any]:
+                 catalogue: Catalogue | None) -> list[GraspTrial]:
         from .catalogue import Catalogue
+        from .logs import progress
         from .physics import grasp_trial
 
         cat = catalogue or Catalogue.load()
         o = self.arrays["objects"]
-        ok = 0
-        for r, pos, q, w in top:
+        trials = []
+        for r, pos, q, w in progress(top, desc="physics trials", unit="grasp"):
             k = int(self.arrays["clouds"]["object_id"][r])
             name = o["name"][k].decode()
             if cat.entry(name).sha256 != o["mesh_sha256"][k].decode():
                 raise GraspBenchError(f"{name}: the catalogue's mesh differs from the one the "
                                       "dataset was made with; pass --catalogue with that one")
-            ok += grasp_trial(cat, name, self.arrays["clouds"]["object_pose"][r], pos, q,
-                              w).success
-        return _rate(ok, len(top))
+            trials.append(grasp_trial(cat, name, self.arrays["clouds"]["object_pose"][r], pos,
+                                      q, w))
+        return trials
 
 
 def _symmetric_angle(pred: np.ndarray, true: np.ndarray) -> np.ndarray:
@@ -303,3 +324,64 @@ def _predictions(dataset: str | Path, split: str, out: str | Path, model: str, o
         "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
         "dataset_content_hash": attrs["content_hash"], "split": split, "model": model,
         "grasp_bench_version": __version__})
+
+
+def score_plots(result: dict[str, Any], out_dir: str | Path) -> list[Path]:
+    """Two PNGs of a score: ``confusion.png`` (rows: true class, columns: predicted, each row
+    as fractions with its counts) and ``per_class.png`` (classification, analytic and physics
+    success per class with their 95 % intervals). Returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .render import save_figure
+
+    out = Path(out_dir)
+    title = f"{result['model']} on {result['dataset']} {result['split']}"
+    conf = np.asarray(result["confusion"], dtype=float)
+    rows = conf.sum(axis=1, keepdims=True)
+    frac = np.divide(conf, rows, out=np.zeros_like(conf), where=rows > 0)
+    fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
+    ax.imshow(frac, cmap="Blues", vmin=0, vmax=1)
+    for i, j in np.ndindex(conf.shape):
+        if conf[i, j]:
+            ax.text(j, i, f"{int(conf[i, j])}", ha="center", va="center", fontsize=8,
+                    color="white" if frac[i, j] > 0.5 else "black")
+    ax.set_xticks(range(len(CLASSES)), CLASSES, rotation=40, ha="right", fontsize=8)
+    ax.set_yticks(range(len(CLASSES)), CLASSES, fontsize=8)
+    ax.set_xlabel("predicted class")
+    ax.set_ylabel("true class")
+    acc = result["classification"]["rate"]
+    ax.set_title(f"{title}\nclassification {100 * acc:.1f} % (counts; shade: row fraction)",
+                 fontsize=9)
+    fig.tight_layout()
+    paths = [save_figure(fig, out / "confusion.png")]
+
+    names = list(result["classification_per_class"])
+    bars: list[tuple[str, list[dict[str, Any] | None]]] = [
+        ("classification", [result["classification_per_class"][c] for c in names])]
+    per = result.get("success_per_class", {})
+    bars.append(("analytic success", [per.get(c, {}).get("analytic") for c in names]))
+    if result.get("physics_success") is not None:
+        bars.append(("physics success", [per.get(c, {}).get("physics") for c in names]))
+    fig, ax = plt.subplots(figsize=(9, 4.5), dpi=110)
+    width = 0.8 / len(bars)
+    x = np.arange(len(names))
+    for b, (label, rates) in enumerate(bars):
+        val = np.array([r["rate"] if r and r["rate"] is not None else np.nan for r in rates])
+        lo = np.array([r["ci95"][0] if r else np.nan for r in rates])
+        hi = np.array([r["ci95"][1] if r else np.nan for r in rates])
+        pos = x + (b - (len(bars) - 1) / 2) * width
+        ax.bar(pos, np.nan_to_num(val), width, label=label)
+        ax.errorbar(pos, np.nan_to_num(val), yerr=[np.nan_to_num(val - lo),
+                                                   np.nan_to_num(hi - val)],
+                    fmt="none", ecolor="0.25", elinewidth=0.8, capsize=2)
+    ax.set_xticks(x, names, rotation=30, ha="right", fontsize=8)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel("rate (95 % Wilson interval)")
+    ax.set_title(f"{title}: per class", fontsize=9)
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    paths.append(save_figure(fig, out / "per_class.png"))
+    return paths

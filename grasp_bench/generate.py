@@ -58,6 +58,10 @@ class GenerateConfig:
     splits: str = "v1"
     #: Clouds per class labelled with grasps (the thesis: 35), taken from the train split.
     grasping_per_class: int = 1
+    #: Clouds per class of the test split labelled too, so that the scorer can measure
+    #: fitness accuracy and rotation error on clouds no model trained on (the thesis does not
+    #: say where its fitness accuracy was measured; our choice).
+    grasping_test_per_class: int = 0
     #: Physics trials of the kept grasps: "none", "sample" (physics_per_class per class) or
     #: "all".
     physics: str = "none"
@@ -75,8 +79,9 @@ class GenerateConfig:
     def __post_init__(self) -> None:
         require(self.objects in ("catalogue", "novel", "all"),
                 "objects must be catalogue, novel or all")
-        require(self.per_class >= 1 and self.grasping_per_class >= 0,
-                "need per_class >= 1 and grasping_per_class >= 0")
+        require(self.per_class >= 1 and self.grasping_per_class >= 0
+                and self.grasping_test_per_class >= 0,
+                "need per_class >= 1 and grasping_per_class, grasping_test_per_class >= 0")
         require(self.physics in ("none", "sample", "all"), "physics must be none, sample or all")
         require(self.objects_per_class >= 0 and self.physics_per_class >= 0
                 and self.max_extra_rounds >= 0 and self.n_grasps >= 0 and self.iterations >= 0,
@@ -443,7 +448,8 @@ def _choose(by_class: dict[str, list[str]], rounds: dict[str, int],
     """The clouds kept: per class the first per_class usable captures in (index, object)
     order; per object the first train_fraction of its clouds (by index) are train (split
     rule v1); the first
-    grasping_per_class train clouds of each class (same order) form the grasping set."""
+    grasping_per_class train (or novel) clouds and the first grasping_test_per_class test
+    clouds of each class (same order) form the grasping set."""
     chosen: dict[tuple[str, int], dict[str, Any]] = {}
     for c, names in by_class.items():
         order = [(n, i) for i in range(rounds[c]) for n in names if usable.get((n, i))]
@@ -457,10 +463,11 @@ def _choose(by_class: dict[str, list[str]], rounds: dict[str, int],
             n_train = round(train_fraction * len(idx))
             for k, i in enumerate(sorted(idx)):
                 split[(n, i)] = "novel" if novel else ("train" if k < n_train else "test")
-        n_grasp = 0
+        want = {"train": cfg.grasping_per_class, "novel": cfg.grasping_per_class,
+                "test": cfg.grasping_test_per_class}
         for key in picked:
-            take = n_grasp < cfg.grasping_per_class and split[key] in ("train", "novel")
-            n_grasp += take
+            take = want[split[key]] > 0
+            want[split[key]] -= take
             chosen[key] = {"class": c, "split": split[key], "grasping": take}
     return chosen
 

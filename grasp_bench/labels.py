@@ -175,7 +175,7 @@ def calibration_plot(trials: Sequence[Trial], out: str | Path, threshold: float,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .meshes import write_atomic
+    from .render import save_figure
 
     fit = np.array([t.fitness for t in trials]) if fitness is None else np.asarray(fitness)
     ok = np.array([t.success for t in trials], dtype=float)
@@ -199,14 +199,7 @@ def calibration_plot(trials: Sequence[Trial], out: str | Path, threshold: float,
                  f"{len(fit)} trials")
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
-    import io
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    out = Path(out)
-    write_atomic(out, buf.getvalue())
-    return out
+    return save_figure(fig, out)
 
 
 def write_report(trials: Sequence[Trial], infos: Sequence[dict[str, Any]], out_dir: str | Path,

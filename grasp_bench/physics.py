@@ -307,6 +307,9 @@ class GraspTrialConfig:
     shake_radius: float = 0.01
     shake_hz: float = 2.0
     shake_twist: float = 0.15
+    #: How far (m) a gripper box may dip below the table top before the grasp counts as
+    #: unreachable (the labeller allows none; this forgives float rounding of stored poses).
+    table_tolerance: float = 0.001
     #: Extra opening (m) beyond the grasp's width at the pre-grasp, capped at the stroke.
     open_margin: float = 0.01
     palm_mass: float = 0.5
@@ -329,6 +332,29 @@ class GraspTrial:
     lift: float
     left_contact: bool
     right_contact: bool
+    #: Why it failed before any simulation: "" (it was executed), "table" (the gripper at the
+    #: pre-grasp or the grasp pose reaches below the table top) or "start" (the gripper at
+    #: the pre-grasp already intersects the object). Neither can be executed by an arm.
+    infeasible: str = ""
+
+
+def _infeasible(mesh: Any, object_pose: np.ndarray, position: np.ndarray,
+                quaternion: np.ndarray, width: float, open_width: float, g: Any,
+                tolerance: float) -> str:
+    """"table", "start" or "" (see grasp_trial)."""
+    from .collision import CollisionScene
+    from .gripper import box_corners, world_boxes
+
+    rot = quat_to_matrix(quaternion)
+    pre = position - rot[:, 0] * g.pregrasp_offset
+    lowest = min(float(box_corners(*world_boxes(p, quaternion, w, g))[..., 2].min())
+                 for p, w in ((position, width), (pre, open_width)))
+    if lowest < -tolerance:
+        return "table"
+    v = np.asarray(mesh.vertices) @ object_pose[:3, :3].T + object_pose[:3, 3]
+    scene = CollisionScene(v, np.asarray(mesh.faces), table=False)
+    c, r, h = world_boxes(pre[None], quaternion[None], np.array([open_width]), g)
+    return "start" if scene.collide(c, r, h).any() else ""
 
 
 def grasp_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
@@ -343,6 +369,12 @@ def grasp_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
     wider than the grasp, moves along the grasp's x axis to the grasp pose, closes under its
     force limit, lifts 0.20 m, and holds for a second while shaken. Success: the object rose
     by ``min_lift`` and still touches both fingers. Deterministic (pybullet, DIRECT mode).
+
+    A grasp that no arm could execute fails without being simulated (``infeasible`` says why):
+    the gripper at the pre-grasp or at the grasp pose below the table top (by more than
+    ``cfg.table_tolerance``), or the gripper at the pre-grasp already inside the object.
+    Simulating those would start the bodies interpenetrating, and Bullet's push-out can fling
+    an object upwards into the fingers: a "success" no robot could reproduce.
     """
     from .gripper import LEFT, PALM, RIGHT, GripperConfig, gripper_boxes
 
@@ -355,6 +387,10 @@ def grasp_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
     orn = to_xyzw(np.asarray(quaternion, dtype=np.float64)).tolist()
     centres, half = gripper_boxes(0.0, g)
     open_w = min(float(width) + cfg.open_margin, g.max_width)
+    why = _infeasible(mesh, object_pose, grasp_pos, np.asarray(quaternion, dtype=np.float64),
+                      float(width), open_w, g, cfg.table_tolerance)
+    if why:
+        return GraspTrial(False, 0.0, False, False, why)
     off = g.pad_thickness / 2
     with Simulator(time_step) as sim:
         p, c = sim.p, sim.client

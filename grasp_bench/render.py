@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 import pathlib
 from collections.abc import Sequence
@@ -392,6 +393,20 @@ def save_png(image: np.ndarray, out) -> pathlib.Path:
         raise GraspBenchError(f"cannot write {out}: {exc.strerror or exc}") from None
 
 
+def save_figure(fig: Any, out) -> pathlib.Path:
+    """Write a matplotlib figure as a PNG (atomically, like save_png) and close it."""
+    import matplotlib.pyplot as plt
+
+    from .meshes import write_atomic
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png")
+    plt.close(fig)
+    out = pathlib.Path(out)
+    write_atomic(out, buf.getvalue())
+    return out
+
+
 def _fit(text: str, max_px: float, measure) -> str:
     """Return ``text``, shortened with an ellipsis until ``measure(text)`` is ≤ ``max_px``."""
     if measure(text) <= max_px:
@@ -601,7 +616,6 @@ def grasp_sheet(points: np.ndarray, grasps: Sequence[tuple[np.ndarray, np.ndarra
     """A PNG of grasps over a cloud, one panel each, as in the thesis' Figure 4.5: the cloud
     in dark blue, the gripper's three boxes in light blue with red edges, the table plane in
     light blue. ``grasps``: (position (3,), quaternion (4,), width, fitness) tuples."""
-    import io
 
     import matplotlib
 

@@ -3,16 +3,20 @@ refused with one line."""
 
 from __future__ import annotations
 
+import json
 import shutil
 
 import h5py
 import numpy as np
 import pytest
 from click.testing import CliRunner
+from PIL import Image
 
 from grasp_bench.cli import main
 from grasp_bench.errors import SchemaError
 from grasp_bench.evaluate import Evaluator, oracle_predictions, random_predictions, wilson
+from grasp_bench.h5io import read
+from grasp_bench.meshes import file_sha256
 
 
 def test_wilson_interval():
@@ -34,12 +38,57 @@ def test_oracle_scores_at_the_ceiling_and_random_near_chance(tiny_dataset, tmp_p
     assert rand["analytic_success"]["rate"] <= oracle["analytic_success"]["rate"]
 
 
-def test_physics_success_of_oracle_top_grasps(tiny_dataset, tmp_path, catalogue):
+def test_oracle_on_the_labelled_test_clouds(tiny_dataset, tmp_path):
     path, _ = tiny_dataset
+    r = Evaluator(path, "test").score(oracle_predictions(path, "test", tmp_path / "o.h5"),
+                                      physics=False)
+    assert r["classification"]["rate"] == 1.0
+    assert r["fitness_accuracy"] == 1.0 and r["fitness_points"] == 8 * 16
+
+
+def test_physics_of_oracle_top_grasps_equals_the_labels_own(tiny_dataset, tmp_path, catalogue):
+    """The scorer executes the dataset's best kept grasps with the labeller's code: where the
+    dataset recorded a physics trial of that grasp, the outcome is the same."""
+    path, _ = tiny_dataset
+    arrays, _ = read(path)
+    cl, gr = arrays["clouds"], arrays["grasps"]
     ev = Evaluator(path, "train")
     r = ev.score(oracle_predictions(path, "train", tmp_path / "o.h5"), catalogue=catalogue)
     assert r["physics_success"]["n"] == 16
-    assert 0.0 <= r["physics_success"]["ci95"][0] <= r["physics_success"]["rate"]
+    labelled = {}
+    for g in np.flatnonzero(gr["physics"] >= 0):
+        c = int(gr["cloud_index"][g])
+        s, n = int(cl["grasp_offset"][c]), int(cl["grasp_count"][c])
+        if cl["split"][c] == b"train" and g == s + int(np.argmax(gr["fitness"][s:s + n])):
+            labelled[c] = bool(gr["physics"][g])
+    assert len(labelled) >= 4  # one trial per class where its train cloud kept a grasp
+    scored = {t["cloud_index"]: t["physics"] for t in r["top_grasps"]}
+    assert {c: scored[c] for c in labelled} == labelled
+    per = r["success_per_class"]
+    assert sum(v["physics"]["n"] for v in per.values()) == 16
+
+
+def test_random_grasps_fail_in_physics(tiny_dataset, tmp_path, catalogue):
+    path, _ = tiny_dataset
+    r = Evaluator(path, "train").score(random_predictions(path, "train", tmp_path / "r.h5"),
+                                       catalogue=catalogue)
+    assert r["physics_success"]["rate"] <= 0.25
+    # Most random poses put the gripper under the table: refused before any simulation.
+    assert sum(t["infeasible"] == "table" for t in r["top_grasps"]) >= 4
+
+
+def test_score_pictures_and_json(tiny_dataset, tmp_path):
+    path, _ = tiny_dataset
+    pred = oracle_predictions(path, "test", tmp_path / "o.h5")
+    r = CliRunner().invoke(main, ["score", str(pred), "--dataset", str(path), "--no-physics",
+                                  "--json", str(tmp_path / "s.json"), "--png",
+                                  str(tmp_path / "png")])
+    assert r.exit_code == 0, r.output
+    data = json.loads((tmp_path / "s.json").read_text())
+    assert data["predictions_sha256"] == file_sha256(pred) and data["physics_success"] is None
+    for name in ("confusion.png", "per_class.png"):
+        with Image.open(tmp_path / "png" / name) as im:
+            assert im.size[0] > 500 and im.size[1] > 400
 
 
 def _edit(src, dst, fn):

@@ -39,7 +39,7 @@ def test_same_hash_twice_with_one_and_two_workers_and_on_dask(catalogue, tiny, t
     from distributed import Client, LocalCluster
 
     first, summary = tiny
-    assert summary["clouds"] == 24 and summary["grasping_clouds"] == 8
+    assert summary["clouds"] == 24 and summary["grasping_clouds"] == 16  # 8 train, 8 test
     again, _ = generate(catalogue, TINY, tmp_path / "again")
     two, _ = generate(catalogue, TINY, tmp_path / "two", runner=Runner(workers=2))
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,

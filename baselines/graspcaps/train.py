@@ -239,26 +239,32 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
 
 
 def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: str = "cpu",
-        checkpoint: str | Path | None = None, force: bool = False, split: str = "test"
-        ) -> dict[str, Any]:
+        checkpoint: str | Path | None = None, force: bool = False, split: str = "test",
+        seed: int | None = None) -> dict[str, Any]:
     """Train (or load ``checkpoint``), predict ``split`` and report; what `grasp-bench
-    baseline` calls."""
+    baseline` calls. ``seed`` replaces the preset's training seed (leaderboard entries are
+    means over several); it names the checkpoint and predictions files."""
     if model not in ("graspcaps", "ablated"):
         raise ConfigError(f"unknown model {model!r}; graspcaps or ablated")
     if device.startswith("cuda") and not torch.cuda.is_available():
         raise GraspBenchError("--device cuda asked for, but torch sees no CUDA device")
     cfg = load_preset(preset)
+    if seed is not None:
+        cfg = dataclasses.replace(cfg, seed=seed)
     out = Path(out)
     if checkpoint is not None:
         net, _ = load_checkpoint(checkpoint, dataset, force)
         record: dict[str, Any] = {"checkpoint": str(checkpoint)}
     else:
         net, record = train(dataset, cfg, model == "graspcaps", device)
-        ckpt = save_checkpoint(out / f"{model}-{preset}.pt", net, cfg, dataset, record)
+        ckpt = save_checkpoint(out / f"{model}-{preset}-seed{cfg.seed}.pt", net, cfg, dataset,
+                               record)
         record["checkpoint"] = str(ckpt)
-    path, scores = predict(net, dataset, split, cfg, out / f"predictions-{model}-{split}.h5",
-                           device)
-    return {"model": model, "preset": preset, "predictions": str(path), **record, **scores}
+    path, scores = predict(net, dataset, split, cfg,
+                           out / f"predictions-{model}-{split}-seed{cfg.seed}.h5", device)
+    parameters = sum(p.numel() for p in net.parameters())
+    return {"model": model, "preset": preset, "seed": cfg.seed, "parameters": parameters,
+            "predictions": str(path), **record, **scores}
 
 
 def graspcaps(**kwargs: Any) -> dict[str, Any]:

@@ -1,0 +1,93 @@
+"""The leaderboard: every committed entry is valid, the committed pages are what the entries
+generate, and entries are made from real scores."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import pytest
+from click.testing import CliRunner
+
+from grasp_bench.cli import main
+from grasp_bench.errors import SchemaError
+from grasp_bench.evaluate import Evaluator, oracle_predictions
+from grasp_bench.leaderboard import (
+    LEADERBOARD_DIR,
+    load_entries,
+    make_entry,
+    render,
+    validate_entry,
+)
+
+
+def test_every_committed_entry_is_valid():
+    entries = load_entries(LEADERBOARD_DIR / "entries")
+    assert any(e["reported"] for _, e in entries)  # the thesis' reference rows
+    for path, entry in entries:
+        validate_entry(entry, str(path))
+
+
+def test_committed_pages_are_generated_from_the_entries(tmp_path):
+    render(LEADERBOARD_DIR / "entries", tmp_path)
+    for name in ("LEADERBOARD.md", "index.html"):
+        assert (tmp_path / name).read_text() == (LEADERBOARD_DIR / name).read_text(), (
+            f"leaderboard/{name} is stale or hand-edited: run `grasp-bench leaderboard`")
+
+
+@pytest.fixture(scope="module")
+def oracle_score(tiny_dataset, tmp_path_factory):
+    path, _ = tiny_dataset
+    pred = oracle_predictions(path, "test", tmp_path_factory.mktemp("lb") / "o.h5")
+    return Evaluator(path, "test").score(pred, physics=False)
+
+
+def test_entry_from_scores_and_the_cli(oracle_score, tmp_path):
+    second = copy.deepcopy(oracle_score)
+    second["classification"]["rate"] = 0.5
+    entry = make_entry([oracle_score, second], seeds=[0, 1], parameters=10,
+                       command="grasp-bench baseline oracle --seed {seed}")
+    assert entry["metrics"]["classification"] == {"mean": 0.75, "std": 0.3536, "n": 2}
+    assert entry["metrics"]["physics_success"] is None
+    assert entry["content_hash"] == oracle_score["dataset_content_hash"]
+
+    entries = tmp_path / "lb" / "entries"
+    files = []
+    for seed, score in enumerate((oracle_score, second)):
+        files.append(tmp_path / f"s{seed}.json")
+        files[-1].write_text(json.dumps(score))
+    r = CliRunner().invoke(main, ["leaderboard", "--entries", str(entries), "add",
+                                  *map(str, files), "--seeds", "0,1", "--parameters", "10",
+                                  "--command", "make-oracle"])
+    assert r.exit_code == 0, r.output
+    written = json.loads(next(entries.glob("*.json")).read_text())
+    assert written["seeds"] == [0, 1] and written["parameters"] == 10
+    table = (tmp_path / "lb" / "LEADERBOARD.md").read_text()
+    assert "| oracle | 2 | 75.0 ± 35.4 % |" in table
+    bad = CliRunner().invoke(main, ["leaderboard", "--entries", str(entries), "add",
+                                    str(files[0]), "--seeds", "0,1", "--parameters", "10",
+                                    "--command", "x"])
+    assert bad.exit_code == 2 and bad.output.count("\n") == 1 and "one distinct seed" in bad.output
+
+
+def test_scores_of_different_models_are_not_averaged(oracle_score):
+    other = dict(oracle_score, model="random")
+    with pytest.raises(SchemaError, match="differ in model"):
+        make_entry([oracle_score, other], seeds=[0, 1], parameters=1, command="x")
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda e: e.pop("command"), "missing 'command'"),
+    (lambda e: e.update(content_hash="abc"), "64 hex digits"),
+    (lambda e: e.update(dataset="tiny"), "NAME@MAJOR.MINOR.PATCH"),
+    (lambda e: e["metrics"]["classification"].update(mean=1.5), "not a rate"),
+    (lambda e: e.update(seeds=[0, 1]), "one predictions_sha256 per seed"),
+    (lambda e: e["metrics"].update(speed=1), "unknown metrics"),
+    (lambda e: e.update(split="val"), "split must be"),
+    (lambda e: e.update(parameters=True), "must be of type int"),
+])
+def test_malformed_entries_are_refused(oracle_score, change, message):
+    entry = make_entry([oracle_score], seeds=[0], parameters=5, command="x")
+    change(entry)
+    with pytest.raises(SchemaError, match=message):
+        validate_entry(entry)
