@@ -1,5 +1,9 @@
-"""Usage: score_speed.py DATASET PREDICTIONS [SPLIT]. Time to score a predictions file with
-and without physics, and physics trials per second per core (one process)."""
+"""Usage: score_speed.py DATASET PREDICTIONS|oracle [SPLIT]. Time to score a predictions file
+with and without physics, and physics trials per second per core (one process).
+
+Grasps that no arm could execute (under the table, starting inside the object) fail without
+being simulated; the trial rate counts only the simulated ones. ``oracle`` scores the
+dataset's own labels (physics.grasp_trial on every top grasp)."""
 
 from __future__ import annotations
 
@@ -7,27 +11,37 @@ import json
 import os
 import sys
 import time
+from pathlib import Path
 
 from grasp_bench.catalogue import Catalogue
-from grasp_bench.evaluate import Evaluator
+from grasp_bench.evaluate import Evaluator, oracle_predictions
 
 
 def main(dataset: str, predictions: str, split: str = "test") -> None:
     cat = Catalogue.load()
     ev = Evaluator(dataset, split)
+    if predictions == "oracle":
+        import tempfile
+
+        predictions = str(oracle_predictions(dataset, split,
+                                             Path(tempfile.mkdtemp()) / "oracle.h5"))
     t0 = time.perf_counter()
     ev.score(predictions, physics=False)
     without = time.perf_counter() - t0
     t0 = time.perf_counter()
     r = ev.score(predictions, physics=True, catalogue=cat)
     with_physics = time.perf_counter() - t0
-    trials = r["physics_success"]["n"]
+    trials = sum(not t["infeasible"] for t in r["top_grasps"])
+    infeasible = r["physics_success"]["n"] - trials
     rate = trials / max(with_physics - without, 1e-9)
     print(f"{split}: {r['clouds']} clouds scored in {without:.2f} s without physics, "
-          f"{with_physics:.2f} s with ({trials} trials, {rate:.2f} trials/s/core)")
+          f"{with_physics:.2f} s with ({trials} simulated trials, {infeasible} infeasible; "
+          f"{rate:.2f} trials/s/core)")
     print(json.dumps({"benchmark": "score_speed", "cores": os.cpu_count(), "split": split,
-                      "clouds": r["clouds"], "score_s_no_physics": round(without, 3),
+                      "model": r["model"], "clouds": r["clouds"],
+                      "score_s_no_physics": round(without, 3),
                       "score_s_physics": round(with_physics, 3), "physics_trials": trials,
+                      "infeasible_grasps": infeasible,
                       "physics_trials_per_s_per_core": round(rate, 3)}))
 
 

@@ -478,11 +478,13 @@ def schema_cmd(out: Path | None) -> None:
 @catalogue_option
 @click.option("--json", "json_out", type=click.Path(dir_okay=False, path_type=Path),
               default=None, help="Also write every metric to this JSON file.")
+@click.option("--png", "png_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=None, help="Also draw confusion.png and per_class.png in this folder.")
 def score_cmd(predictions: Path, dataset: Path, split: str, physics: bool,
-              catalogue_dir: Path | None, json_out: Path | None) -> None:
+              catalogue_dir: Path | None, json_out: Path | None, png_dir: Path | None) -> None:
     """Validate predictions.h5 against the dataset split and score it."""
     from .catalogue import Catalogue
-    from .evaluate import Evaluator
+    from .evaluate import Evaluator, score_plots
     from .meshes import write_atomic
 
     ev = Evaluator(dataset, split)
@@ -508,6 +510,54 @@ def score_cmd(predictions: Path, dataset: Path, split: str, physics: bool,
     click.echo(f"  physics success     {fmt(r['physics_success'])}")
     if json_out is not None:
         write_atomic(json_out, json.dumps(r, indent=1))
+    if png_dir is not None:
+        for path in score_plots(r, png_dir):
+            click.echo(f"wrote {path}")
+
+
+@main.group("leaderboard", cls=_Group, invoke_without_command=True)
+@click.option("--entries", "entries_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=None, help="Entries folder (default: the committed leaderboard/entries).")
+@click.pass_context
+def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None) -> None:
+    """Regenerate LEADERBOARD.md and index.html beside the entries folder from its entries
+    (`leaderboard add` makes an entry from score JSON files)."""
+    from .leaderboard import LEADERBOARD_DIR, render
+
+    ctx.obj = entries_dir or LEADERBOARD_DIR / "entries"
+    if ctx.invoked_subcommand is None:
+        for path in render(ctx.obj, Path(ctx.obj).parent):
+            click.echo(f"wrote {path}")
+
+
+@leaderboard_cmd.command("add")
+@click.argument("scores", nargs=-1, required=True,
+                type=click.Path(exists=True, dir_okay=False, path_type=Path))
+@click.option("--seeds", required=True,
+              help="The training seed of each score file, comma-separated (e.g. 0,1,2).")
+@click.option("--parameters", type=click.IntRange(min=1), required=True,
+              help="The model's number of trainable parameters.")
+@click.option("--command", "command", required=True,
+              help="The exact command that made the predictions (with {seed} for the seed).")
+@click.option("--preset", default="", help="The model's preset, shown beside its name.")
+@click.option("--notes", default="", help="A line on anything a reader should know.")
+@click.pass_obj
+def leaderboard_add(entries_dir: Path, scores: tuple[Path, ...], seeds: str, parameters: int,
+                    command: str, preset: str, notes: str) -> None:
+    """Average score JSON files (one per seed, from `grasp-bench score --json`) into one
+    entry, then regenerate the pages."""
+    from .leaderboard import make_entry, render, write_entry
+
+    try:
+        seed_list = [int(s) for s in seeds.split(",")]
+        results = [json.loads(p.read_text()) for p in scores]
+    except ValueError as exc:
+        raise GraspBenchError(f"--seeds must be integers and the scores JSON ({exc})") from None
+    entry = make_entry(results, seeds=seed_list, parameters=parameters, command=command,
+                       preset=preset, notes=notes)
+    click.echo(f"wrote {write_entry(entry, entries_dir)}")
+    for path in render(entries_dir, Path(entries_dir).parent):
+        click.echo(f"wrote {path}")
 
 
 def _baselines() -> dict[str, Any]:
@@ -531,8 +581,10 @@ def _baselines() -> dict[str, Any]:
 @click.option("--force", is_flag=True, help="Use a checkpoint trained on another dataset.")
 @click.option("--split", type=click.Choice(["train", "test", "novel"]), default="test",
               show_default=True, help="The split to predict.")
+@click.option("--seed", type=click.IntRange(min=0), default=None,
+              help="Training seed (default: the preset's); names the output files.")
 def baseline_cmd(name: str, preset: str, dataset: Path, out: Path, device: str,
-                 checkpoint: Path | None, force: bool, split: str) -> None:
+                 checkpoint: Path | None, force: bool, split: str, seed: int | None) -> None:
     """Train (or load) baseline NAME, predict a split, and report its accuracies. Baselines
     are found through the entry-point group grasp_bench.baselines."""
     found = _baselines()
@@ -540,8 +592,53 @@ def baseline_cmd(name: str, preset: str, dataset: Path, out: Path, device: str,
         raise GraspBenchError(f"unknown baseline {name!r}; installed: "
                               f"{', '.join(sorted(found)) or '(none)'}")
     result = found[name].load()(preset=preset, dataset=dataset, out=out, device=device,
-                                checkpoint=checkpoint, force=force, split=split)
+                                checkpoint=checkpoint, force=force, split=split, seed=seed)
     _emit_json(result)
+
+
+registry_option = click.option(
+    "--registry", "registry_file", type=click.Path(dir_okay=False, path_type=Path),
+    default=None, help="Registry TOML to use instead of the one shipped with grasp_bench.",
+)
+
+
+@main.command("download")
+@click.argument("spec", metavar="NAME[@VERSION]")
+@click.option("--dir", "folder", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("datasets"), show_default=True,
+              help="Folder for the files (archives are extracted into DIR/NAME-vVERSION/).")
+@registry_option
+def download_cmd(spec: str, folder: Path, registry_file: Path | None) -> None:
+    """Download a published dataset version (NAME alone: its newest), verify every sha256,
+    and extract archives safely. An interrupted transfer resumes when run again."""
+    from .download import download
+
+    path = download(spec, folder, registry=registry_file)
+    click.echo(f"{spec}: verified; {path}")
+
+
+@main.command("cite")
+@click.argument("spec", metavar="NAME[@VERSION]")
+@registry_option
+def cite_cmd(spec: str, registry_file: Path | None) -> None:
+    """Print BibTeX for a dataset version (from the registry) and for the GraspCaps thesis."""
+    from .registry import cite
+
+    click.echo(cite(spec, registry_file), nl=False)
+
+
+@main.command("release")
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Folder for NAME-vVERSION.tar.gz (default: FILE's folder).")
+def release_cmd(file: Path, out: Path | None) -> None:
+    """Pack a dataset file and its card into a deterministic NAME-vVERSION.tar.gz, and print
+    the registry entry (TOML, on stdout) that publishes it."""
+    from .release import release
+
+    archive, entry = release(file, file.parent if out is None else out)
+    click.echo(entry, nl=False)
+    click.echo(f"wrote {archive}", err=True)
 
 
 if __name__ == "__main__":  # pragma: no cover

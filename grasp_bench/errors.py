@@ -33,3 +33,7 @@ class BadMeshError(GraspBenchError):
 
 class MissingDependencyError(GraspBenchError):
     """An optional package is needed here and not installed; the message names it."""
+
+
+class DownloadError(GraspBenchError):
+    """A dataset cannot be fetched or unpacked (no mirror answers, an unsafe archive)."""

@@ -138,9 +138,11 @@ def validate_entry(entry: Any, where: str = "entry") -> None:
 
 
 def entry_name(entry: dict[str, Any]) -> str:
-    """The file name an entry is kept under: MODEL[-PRESET]-DATASET-VERSION-SPLIT.json."""
+    """The file name an entry is kept under: MODEL[-PRESET]-DATASET-VERSION-SPLIT-NseedS.json
+    (a one-seed run, as the demo makes, does not overwrite a several-seed entry)."""
+    n = len(entry.get("seeds") or [])
     parts = [entry["model"], entry.get("preset") or "", entry["dataset"].replace("@", "-"),
-             entry["split"]]
+             entry["split"], "reported" if entry["reported"] else f"{n}seed{'s' * (n != 1)}"]
     return re.sub(r"[^A-Za-z0-9_.-]+", "_", "-".join(p for p in parts if p)) + ".json"
 
 

@@ -3,14 +3,15 @@
 # Today: rebuild the object catalogue from its recipe, check it against the committed
 # manifest, draw its contact sheet, capture an object, label it with annealed grasps, check
 # the labels of the novel objects in physics, generate, inspect and verify the `small`
-# dataset, train GraspCaps (cpu-small) on it, predict its test split and score the
-# predictions. Outputs go to outputs/ (ignored by git).
+# dataset, train GraspCaps (cpu-small) on it, predict its test split, score the
+# predictions (a table, JSON and plots) and add the result to the leaderboard. Outputs go to
+# outputs/ (ignored by git), except the leaderboard entry, which is committed data.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 bash scripts/setup.sh
 gb=.venv/bin/grasp-bench
-mkdir -p outputs
+mkdir -p outputs/runs
 $gb objects build --out outputs/catalogue --check object_meshes
 $gb objects list --catalogue outputs/catalogue
 $gb objects sheet --catalogue outputs/catalogue --out outputs/catalogue_sheet.png
@@ -20,11 +21,19 @@ $gb labels report --objects novel --top 4 --spread 4 --workers 2 --out outputs/l
 $gb generate --preset small --workers 2 --out outputs/datasets
 $gb info outputs/datasets/grasp_bench-small-v0.1.0.h5
 $gb verify outputs/datasets/grasp_bench-small-v0.1.0.h5 --samples 3
-$gb baseline graspcaps --preset cpu-small --dataset outputs/datasets/grasp_bench-small-v0.1.0.h5 \
-    --out outputs/runs
-$gb score outputs/runs/predictions-graspcaps-test.h5 \
-    --dataset outputs/datasets/grasp_bench-small-v0.1.0.h5 --json outputs/runs/score-graspcaps-test.json
+ds=outputs/datasets/grasp_bench-small-v0.1.0.h5
+# One training seed here; leaderboard entries average every seed given to `leaderboard add`.
+$gb baseline graspcaps --preset cpu-small --dataset "$ds" --out outputs/runs --seed 0 \
+    | tee outputs/runs/baseline-graspcaps-seed0.json
+params=$(.venv/bin/python -c 'import json,sys; print(json.load(open(sys.argv[1]))["parameters"])' \
+    outputs/runs/baseline-graspcaps-seed0.json)
+$gb score outputs/runs/predictions-graspcaps-test-seed0.h5 --dataset "$ds" \
+    --json outputs/runs/score-graspcaps-test-seed0.json --png outputs/runs/score-graspcaps-test-seed0
+$gb leaderboard add outputs/runs/score-graspcaps-test-seed0.json --seeds 0 \
+    --parameters "$params" --preset cpu-small \
+    --command "grasp-bench baseline graspcaps --preset cpu-small --dataset $ds --seed {seed}"
 echo "demo: contact sheet in outputs/catalogue_sheet.png, a capture in outputs/capture_mug_01/,"
 echo "      grasps in outputs/labels_mug_01.png, a label-quality report in outputs/labels_novel/,"
-echo "      the small dataset in outputs/datasets/grasp_bench-small-v0.1.0.h5,"
-echo "      GraspCaps trained on it, its test predictions and their score in outputs/runs/"
+echo "      the small dataset in $ds,"
+echo "      GraspCaps trained on it, its test predictions, score and plots in outputs/runs/,"
+echo "      and its leaderboard entry in leaderboard/ (LEADERBOARD.md, index.html)"
