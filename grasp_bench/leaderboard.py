@@ -23,7 +23,8 @@ from typing import Any
 
 from .errors import SchemaError
 
-#: The committed leaderboard: ``leaderboard/entries`` and the generated pages beside it.
+#: The committed leaderboard: ``leaderboard/entries`` and the generated pages beside it (in
+#: the source checkout; an installed package passes ``--entries``).
 LEADERBOARD_DIR = Path(__file__).resolve().parent.parent / "leaderboard"
 
 #: Metrics of an entry, their labels, and whether they are rates (shown as %); the order is
@@ -36,11 +37,24 @@ METRICS: tuple[tuple[str, str, bool], ...] = (
     ("physics_success", "physics success", True),
 )
 
+#: What make_entry needs of each score dict.
+_SCORE_KEYS = ("model", "dataset", "dataset_content_hash", "split", "clouds",
+               "predictions_sha256", *(k for k, _, _ in METRICS))
 _HEX64 = re.compile(r"^[0-9a-f]{64}$")
-_SPEC = re.compile(r"^[A-Za-z0-9_.-]+@\d+\.\d+\.\d+$")
 _REQUIRED = {"model": str, "dataset": str, "split": str, "metrics": dict, "reported": bool}
 _MEASURED = {"content_hash": str, "seeds": list, "parameters": int, "predictions_sha256": list,
              "command": str, "grasp_bench_version": str}
+
+
+def _parse_spec(spec: str) -> tuple[str | None, str | None]:
+    """The registry's NAME@VERSION rule; (None, None) where it does not hold."""
+    from .errors import ConfigError
+    from .registry import parse_spec
+
+    try:
+        return parse_spec(spec)
+    except ConfigError:
+        return None, None
 
 
 def _value(metric: Any) -> float | None:
@@ -58,6 +72,11 @@ def make_entry(scores: Sequence[dict[str, Any]], *, seeds: Sequence[int], parame
 
     if not scores:
         raise SchemaError("no scores given; pass one score JSON per training seed")
+    for k, s in enumerate(scores):
+        missing = [key for key in _SCORE_KEYS if not isinstance(s, dict) or key not in s]
+        if missing:
+            raise SchemaError(f"score {k + 1} is not a `grasp-bench score --json` result "
+                              f"(no {missing[0]!r}); score the predictions again")
     if len(scores) != len(seeds) or len(set(seeds)) != len(seeds):
         raise SchemaError(f"{len(scores)} scores for seeds {list(seeds)}: give one distinct "
                           "seed per score")
@@ -103,7 +122,8 @@ def validate_entry(entry: Any, where: str = "entry") -> None:
             raise SchemaError(f"{where}: missing {key!r}")
         if not isinstance(entry[key], kind) or (kind is int and isinstance(entry[key], bool)):
             raise SchemaError(f"{where}: {key!r} must be of type {kind.__name__}")
-    if not _SPEC.match(entry["dataset"]):
+    _, version = _parse_spec(entry["dataset"])
+    if version is None:
         raise SchemaError(f"{where}: dataset must be NAME@MAJOR.MINOR.PATCH, not "
                           f"{entry['dataset']!r}")
     if entry["split"] not in ("train", "test", "novel"):
@@ -115,8 +135,11 @@ def validate_entry(entry: Any, where: str = "entry") -> None:
         m = entry["metrics"].get(key)
         if m is None:
             continue
-        if not isinstance(m, dict) or not isinstance(m.get("mean"), int | float):
-            raise SchemaError(f"{where}: metrics.{key} must be {{mean, std, n}} or null")
+        if not isinstance(m, dict) or not all(
+                isinstance(m.get(f), int | float) or (f != "mean" and m.get(f) is None)
+                for f in ("mean", "std", "n")):
+            raise SchemaError(f"{where}: metrics.{key} must be {{mean, std, n}} numbers "
+                              "(std and n may be null) or null")
         if rate and not 0.0 <= m["mean"] <= 1.0:
             raise SchemaError(f"{where}: metrics.{key}.mean {m['mean']} is not a rate in [0, 1]")
         if m.get("std") is not None and m["std"] < 0:
@@ -161,7 +184,7 @@ def load_entries(entries_dir: str | Path) -> list[tuple[Path, dict[str, Any]]]:
     out = []
     for path in sorted(Path(entries_dir).glob("*.json")):
         try:
-            entry = json.loads(path.read_text())
+            entry = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             raise SchemaError(f"{path}: not readable JSON ({exc}); fix or remove it") from None
         validate_entry(entry, str(path))

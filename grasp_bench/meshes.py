@@ -304,12 +304,15 @@ def collision_obj_text(pieces: ConvexPieces, quantum: float = QUANTUM) -> str:
 
 
 def write_atomic(path: str | Path, data: bytes | str) -> str:
-    """Write ``data`` to ``path`` through ``path.part`` and a rename; return its sha256 (hex)."""
+    """Write ``data`` to ``path`` through ``path.part`` and a rename; return its sha256 (hex).
+    The part file is removed on any failure, an interrupt included."""
+    from .errors import GraspBenchError
+
     path = Path(path)
     raw = data.encode() if isinstance(data, str) else data
-    path.parent.mkdir(parents=True, exist_ok=True)
     part = path.with_name(path.name + ".part")
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
         with part.open("wb") as fh:
             fh.write(raw)
             fh.flush()
@@ -317,9 +320,10 @@ def write_atomic(path: str | Path, data: bytes | str) -> str:
         part.replace(path)
     except OSError as exc:
         part.unlink(missing_ok=True)
-        from .errors import GraspBenchError
-
         raise GraspBenchError(f"{path}: cannot be written ({exc.strerror or exc})") from None
+    except BaseException:
+        part.unlink(missing_ok=True)
+        raise
     return hashlib.sha256(raw).hexdigest()
 
 
