@@ -66,6 +66,14 @@ def test_physics_of_oracle_top_grasps_equals_the_labels_own(tiny_dataset, tmp_pa
     assert {c: scored[c] for c in labelled} == labelled
     per = r["success_per_class"]
     assert sum(v["physics"]["n"] for v in per.values()) == 16
+    # A kept grasp is collision-free on the cloud's mesh; the scorer checks it on the true
+    # mesh: the two agree on the oracle's kept top grasps.
+    def has_kept(c):
+        s = int(cl["grasp_offset"][c])
+        return bool(gr["kept"][s:s + int(cl["grasp_count"][c])].any())
+
+    kept = [t for t in r["top_grasps"] if has_kept(t["cloud_index"])]
+    assert len(kept) >= 4 and all(t["analytic"] for t in kept)
 
 
 def test_random_grasps_fail_in_physics(tiny_dataset, tmp_path, catalogue):
