@@ -7,15 +7,26 @@ request on the next run (from any mirror: they serve the same bytes). Only a com
 whose sha256 matches the registry is renamed to ``DIR/FILE``; a mismatch removes it. A file
 already in ``DIR`` with the right sha256 is not fetched again.
 
+A transfer that resumed a kept ``.part`` and ends with the wrong sha256 may be the fault
+of the kept bytes (stale, from another version, damaged), not of the mirror: the part is
+discarded and the file fetched once more from byte 0 on the same mirror before that mirror
+is reported.
+
 An archive ``DIR/X.tar.gz`` is extracted into ``DIR/X/`` (when all its members lie in one
-top folder, that folder's contents), through a temporary folder renamed when complete. An
-archive with a member that would land outside the target (absolute, ``..``), a link that
-points outside it, or a device or pipe, is refused before anything is extracted.
+top folder, that folder's contents), through a temporary folder renamed when complete; the
+last file written into it is ``DIR/X/.grasp_bench-archive.sha256``, the archive's sha256.
+A folder ``DIR/X`` is used as it is only when that marker names the archive's sha256; any
+other is extracted again and replaced. An archive with a member that would land outside
+the target (absolute, ``..``), a link that points outside it (judged from the top folder
+when that folder becomes the target, and resolved again once extracted), or a device or
+pipe, is refused with nothing extracted, and removed; an archive that cannot be extracted
+for want of space or permission in ``DIR`` is kept, verified, for the next run.
 """
 
 from __future__ import annotations
 
 import contextlib
+import gzip
 import hashlib
 import os
 import posixpath
@@ -23,12 +34,14 @@ import shutil
 import sys
 import tarfile
 import tempfile
+import zlib
 from collections.abc import Iterator
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import IO, Any
-from urllib.parse import unquote, urlparse
+from urllib.parse import urlparse
+from urllib.request import url2pathname
 
-from .errors import ChecksumError, DownloadError, GraspBenchError
+from .errors import ChecksumError, DownloadError
 from .logs import get_logger
 from .registry import DatasetEntry, FileEntry, Registry, load_registry
 
@@ -38,6 +51,8 @@ log = get_logger(__name__)
 TIMEOUT = (15.0, 60.0)
 CHUNK = 1 << 16
 ARCHIVE_SUFFIXES = (".tar.gz", ".tgz", ".tar")
+#: Written last into an extracted folder: the sha256 of the archive it was extracted from.
+MARKER = ".grasp_bench-archive.sha256"
 
 
 def _show_progress(progress: bool) -> bool:
@@ -71,18 +86,18 @@ class ResumingDownloader:
         """Bytes received by the last call."""
         return self.have - self.start
 
-    def __call__(self, url: str, output_file: str | IO[bytes], pooch: Any,
-                 check_only: bool = False) -> bool | None:
-        if check_only:
-            return self._available(url)
+    def __call__(self, url: str, output_file: str | IO[bytes], pooch: Any) -> None:
         self._open_part()
-        if self.have < self.file.size:
-            if urlparse(url).scheme == "file":
-                self._copy_local(url)
-            else:
-                self._fetch_http(url)
-        got = self.digest.hexdigest()
-        if self.have != self.file.size or got != self.file.sha256:
+        self._transfer(url)
+        if not self._complete() and self.start:
+            # The kept bytes may be the bad ones (stale or damaged): the mirror gets one more
+            # try from byte 0 before it is blamed.
+            log.info("%s: wrong sha256 after resuming from byte %d; fetching %s from byte 0",
+                     self.file.name, self.start, url)
+            self._discard()
+            self._transfer(url)
+        if not self._complete():
+            got = self.digest.hexdigest()
             self._discard()
             raise ChecksumError(f"{self.file.name} from {url}: sha256 {got} does not match the "
                                 f"registry's {self.file.sha256}; the download was removed")
@@ -92,7 +107,17 @@ class ResumingDownloader:
             with self.part.open("rb") as fh:
                 shutil.copyfileobj(fh, output_file)
             self.part.unlink()
-        return None
+
+    def _transfer(self, url: str) -> None:
+        """Append the missing bytes to ``part``."""
+        if self.have < self.file.size:
+            if urlparse(url).scheme == "file":
+                self._copy_local(url)
+            else:
+                self._fetch_http(url)
+
+    def _complete(self) -> bool:
+        return self.have == self.file.size and self.digest.hexdigest() == self.file.sha256
 
     def _open_part(self) -> None:
         """Hash the bytes already in ``part``; a part longer than the file is discarded."""
@@ -111,17 +136,6 @@ class ResumingDownloader:
         self.part.unlink(missing_ok=True)
         self.digest = hashlib.sha256()
         self.have = self.start = 0
-
-    def _available(self, url: str) -> bool:
-        if urlparse(url).scheme == "file":
-            return Path(unquote(urlparse(url).path)).is_file()
-        import requests
-
-        try:
-            r = requests.head(url, timeout=TIMEOUT, allow_redirects=True)
-        except requests.RequestException:
-            return False
-        return bool(r.status_code == 200)
 
     def _bar(self) -> Any:
         from tqdm import tqdm
@@ -158,7 +172,7 @@ class ResumingDownloader:
                     self._write(fh, chunk, bar)
 
     def _copy_local(self, url: str) -> None:
-        src = Path(unquote(urlparse(url).path))
+        src = Path(url2pathname(urlparse(url).path))
         with src.open("rb") as fin, self.part.open("ab") as fh, self._bar() as bar:
             fin.seek(self.have)
             for chunk in iter(lambda: fin.read(CHUNK), b""):
@@ -253,7 +267,12 @@ def fetch_file(entry: DatasetEntry, file: FileEntry, folder: Path, progress: boo
         except ChecksumError:
             mismatch = True
             failures.append(f"{url}: sha256 mismatch")
-        except ValueError:  # pooch's own hash check (ours runs first; kept as a guard)
+        except ValueError as exc:
+            # pooch hashes the file again after ResumingDownloader's own check, and raises a
+            # plain ValueError when they differ (the file changed in between). Any other
+            # ValueError is not a mismatch: let it through.
+            if "does not match the known hash" not in str(exc):
+                raise
             mismatch = True
             failures.append(f"{url}: sha256 mismatch")
         except (requests.RequestException, OSError) as exc:
@@ -287,18 +306,47 @@ def _escapes(name: str) -> bool:
             or ".." in PurePosixPath(name.replace("\\", "/")).parts)
 
 
-def check_member(member: tarfile.TarInfo) -> str | None:
-    """Why an archive member is unsafe to extract, or None when it is safe."""
+def _inside(path: str, top: str | None) -> bool:
+    """True when the relative path ``path`` (normalised) lies in the target folder: in the
+    extraction folder, or in ``top`` (the folder itself or below it) when given."""
+    if path.startswith("/") or _escapes(path):
+        return False
+    return top is None or path == top or path.startswith(top + "/")
+
+
+class _BadArchive(DownloadError):
+    """The archive itself cannot be extracted (unreadable, or an unsafe member)."""
+
+
+def _single_top(members: list[tarfile.TarInfo]) -> str | None:
+    """The one top folder all members lie in, whose contents become the target folder; None
+    when the members do not share one."""
+    tops: set[str] = set()
+    for m in members:
+        parts = PurePosixPath(m.name).parts
+        if not parts:  # "." : the extraction folder itself
+            continue
+        if len(parts) == 1 and not m.isdir():
+            return None
+        tops.add(parts[0])
+    return tops.pop() if len(tops) == 1 else None
+
+
+def check_member(member: tarfile.TarInfo, top: str | None = None) -> str | None:
+    """Why an archive member is unsafe to extract, or None when it is safe.
+
+    ``top`` is the single top folder that becomes the target folder (:func:`_single_top`),
+    when there is one: a link must then stay inside it, not merely inside the archive."""
     if _escapes(member.name):
         return f"member {member.name!r} would be written outside the target folder"
     if member.issym():
         target = posixpath.normpath(posixpath.join(posixpath.dirname(member.name),
                                                    member.linkname))
-        if member.linkname.startswith("/") or _escapes(target):
+        if member.linkname.startswith("/") or not _inside(target, top):
             return f"symlink {member.name!r} points outside the target folder " \
                    f"({member.linkname!r})"
     elif member.islnk():
-        if _escapes(posixpath.normpath(member.linkname)):
+        if not _inside(posixpath.normpath(member.linkname), top):
             return f"hard link {member.name!r} points outside the target folder " \
                    f"({member.linkname!r})"
     elif not (member.isfile() or member.isdir()):
@@ -306,43 +354,138 @@ def check_member(member: tarfile.TarInfo) -> str | None:
     return None
 
 
-def extract_archive(archive: Path, target: Path) -> Path:
-    """Extract ``archive`` (tar, tar.gz) into the new folder ``target`` and return it.
+def _check_members(members: list[tarfile.TarInfo], top: str | None) -> str | None:
+    """Why the archive is unsafe to extract, or None: :func:`check_member` on each member;
+    no member written through a symlink of the archive (below it, or over it), and no hard
+    link to one; no member in the place of :data:`MARKER`."""
+    symlinks = {PurePosixPath(m.name).parts for m in members if m.issym()}
+
+    def through_symlink(path: str, itself: bool) -> bool:
+        parts = PurePosixPath(path).parts
+        return any(parts[:i] in symlinks for i in range(1, len(parts) + (1 if itself else 0)))
+
+    marker = (top, MARKER) if top is not None else (MARKER,)
+    for m in members:
+        why = check_member(m, top)
+        if why is not None:
+            return why
+        if (through_symlink(m.name, itself=not m.issym())
+                or (m.islnk() and through_symlink(m.linkname, itself=True))):
+            return f"member {m.name!r} goes through a symlink of the archive, which could " \
+                   "take it outside the target folder"
+        if PurePosixPath(m.name).parts == marker:
+            return f"member {m.name!r} has the name of grasp_bench's extraction marker"
+    return None
+
+
+def _check_links(root: Path) -> str | None:
+    """Why an extracted tree is unsafe (a symlink that resolves outside ``root``), or None.
+    Catches what judging each link on its own cannot: a link that climbs through another."""
+    real_root = os.path.realpath(root)
+    for folder, dirs, files in os.walk(root):
+        for name in dirs + files:
+            path = os.path.join(folder, name)
+            if os.path.islink(path):
+                real = os.path.realpath(path)
+                if real != real_root and not real.startswith(real_root + os.sep):
+                    rel = os.path.relpath(path, root)
+                    return f"symlink {rel!r} resolves outside the target folder " \
+                           f"({os.readlink(path)!r})"
+    return None
+
+
+def _extracted(target: Path, sha256: str) -> bool:
+    """True when ``target`` is a folder extracted from the archive with this sha256."""
+    try:
+        return (target.is_dir() and not target.is_symlink()
+                and (target / MARKER).read_text().strip() == sha256)
+    except (OSError, UnicodeDecodeError):
+        return False
+
+
+def _write_marker(root: Path, sha256: str) -> None:
+    part = root / f"{MARKER}.part"
+    part.write_text(f"{sha256}\n")
+    os.replace(part, root / MARKER)
+
+
+def _swap_in(new: Path, target: Path) -> None:
+    """Rename the folder ``new`` to ``target``, replacing what is there."""
+    if not (target.exists() or target.is_symlink()):
+        os.replace(new, target)
+        return
+    # The old one goes into a temporary folder (removed by the next run if this one dies).
+    old = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent))
+    try:
+        os.replace(target, old / "old")
+        try:
+            os.replace(new, target)
+        except OSError:
+            with contextlib.suppress(OSError):
+                os.replace(old / "old", target)
+            raise
+    finally:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def extract_archive(archive: Path, target: Path, sha256: str) -> Path:
+    """Extract ``archive`` (tar, tar.gz), whose sha256 is ``sha256``, into the folder
+    ``target`` and return it.
 
     Every member is checked first (:func:`check_member`); one unsafe member refuses the
     whole archive with nothing extracted. Members go to a temporary folder beside
-    ``target`` that is renamed when complete. When all members lie in one top folder, its
-    contents become ``target``'s. An existing ``target`` is returned as it is; temporary
-    folders of a killed run are removed.
+    ``target``; when all lie in one top folder, its contents become ``target``'s. The links
+    of the extracted tree are resolved again, the marker file :data:`MARKER` (``sha256``) is
+    written last, and the folder is renamed to ``target``. An existing ``target`` whose
+    marker holds ``sha256`` is returned as it is; any other ``target`` is replaced.
+    Temporary folders of a killed run are removed.
+
+    Raises a DownloadError: a ``_BadArchive`` one when the archive itself is at fault.
     """
-    if target.exists():
+    if _extracted(target, sha256):
         return target
     for stale in target.parent.glob(f".{target.name}.*.part"):  # left by a killed run
         shutil.rmtree(stale, ignore_errors=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part", dir=target.parent))
+    refused = "the archive was refused and nothing was extracted"
+    tmp: Path | None = None
     try:
-        with tarfile.open(archive, "r:*") as tar:
-            members = tar.getmembers()
-            for m in members:
-                why = check_member(m)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.", suffix=".part",
+                                    dir=target.parent))
+        try:
+            with tarfile.open(archive, "r:*") as tar:
+                members = tar.getmembers()
+                top = _single_top(members)
+                why = _check_members(members, top)
                 if why is not None:
-                    raise DownloadError(f"{archive}: {why}; the archive was refused and "
-                                          "nothing was extracted")
-            if hasattr(tarfile, "data_filter"):
-                tar.extractall(tmp, members=members, filter="data")
-            else:  # pragma: no cover - Python < 3.11.4, where check_member is the guard
-                tar.extractall(tmp, members=members)
-        top = list(tmp.iterdir())
-        single = len(top) == 1 and top[0].is_dir() and not top[0].is_symlink()
-        os.replace(top[0] if single else tmp, target)
-    except tarfile.TarError as exc:
-        raise DownloadError(f"{archive}: not a readable tar archive, or an unsafe member "
-                              f"({exc}); nothing was extracted") from None
-    except OSError as exc:
+                    raise _BadArchive(f"{archive}: {why}; {refused}")
+                if hasattr(tarfile, "data_filter"):
+                    tar.extractall(tmp, members=members, filter="data")
+                else:  # pragma: no cover - Python < 3.11.4, where check_member is the guard
+                    tar.extractall(tmp, members=members)
+            root = tmp / top if top is not None else tmp
+            if top is not None and [p.name for p in tmp.iterdir()] != [top]:
+                raise _BadArchive(f"{archive}: its top folder {top!r} did not extract as one "
+                                  f"folder; {refused}")
+            why = _check_links(root)
+            if why is not None:
+                raise _BadArchive(f"{archive}: {why}; {refused}")
+        # A truncated or damaged archive fails in tarfile, gzip (BadGzipFile is an OSError)
+        # or zlib; a hard link to a member that is not there is a KeyError.
+        except (tarfile.TarError, EOFError, zlib.error, gzip.BadGzipFile, KeyError) as exc:
+            text = " ".join(str(exc).split())[:200]
+            raise _BadArchive(f"{archive}: not a readable tar archive, or an unsafe member "
+                              f"({type(exc).__name__}: {text}); nothing was extracted"
+                              ) from None
+        _write_marker(root, sha256)
+        _swap_in(root, target)
+    except OSError as exc:  # of the target's file system: full, read-only, no permission
         raise DownloadError(f"{archive}: cannot be extracted into {target} "
-                              f"({exc.strerror or exc}); nothing was extracted") from None
+                            f"({exc.strerror or exc}); nothing was extracted and the verified "
+                            "archive is kept: make room or fix permissions, then run again"
+                            ) from None
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
     return target
 
 
@@ -383,10 +526,10 @@ def download(name_or_spec: str, dir: str | Path, registry: str | Path | Registry
             results.append(path)
             continue
         try:
-            results.append(extract_archive(path, folder / stem))
-        except GraspBenchError:
+            results.append(extract_archive(path, folder / stem, file.sha256))
+        except _BadArchive as exc:  # only a bad archive goes; one that did not fit stays
             path.unlink(missing_ok=True)
-            raise
+            raise DownloadError(f"{exc}; {path.name} was removed") from None
     log.info("%s: %d file(s) verified in %s", entry.spec, len(entry.files), folder)
     h5 = [p for r in results for p in ([r] if r.is_file() else sorted(r.glob("*.h5")))
           if p.suffix == ".h5"]

@@ -607,11 +607,14 @@ def summarise(arrays: dict[str, dict[str, np.ndarray]],
 # --------------------------------------------------------------------------- info, verify
 
 
-def info(path: str | Path) -> dict[str, Any]:
-    """Provenance, counts and statistics of a dataset file."""
+def info(path: str | Path, arrays: Any = None, attrs: dict[str, Any] | None = None
+         ) -> dict[str, Any]:
+    """Provenance, counts and statistics of a dataset file (``arrays`` and ``attrs``: the
+    file as already read, if it was)."""
     from .h5io import config_of, read
 
-    arrays, attrs = read(path)
+    if arrays is None or attrs is None:
+        arrays, attrs = read(path)
     prov = {k: attrs[k] for k in ("dataset_name", "dataset_version", "schema_version",
                                   "grasp_bench_version", "git_revision", "master_seed",
                                   "config_hash", "content_hash", "collision_mesh")}

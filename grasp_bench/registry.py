@@ -231,7 +231,12 @@ class Registry:
 def load_registry(path: str | Path | None = None) -> Registry:
     """Read and check a registry file (default: the one shipped with grasp_bench)."""
     path = DEFAULT_REGISTRY if path is None else Path(path)
-    data = load_toml(path)
+    return registry_from_dict(load_toml(path), path)
+
+
+def registry_from_dict(data: dict[str, Any], path: Path) -> Registry:
+    """Check a registry's parsed TOML (``path`` names it in errors) as :func:`load_registry`
+    does."""
     unknown = sorted(set(data) - {"registry_version", "datasets"})
     if unknown:
         raise ConfigError(f"{path}: unknown top-level key(s) {', '.join(unknown)}; valid keys "

@@ -21,7 +21,7 @@ from typing import Any
 from . import __version__
 from .errors import ChecksumError, ConfigError, GraspBenchError
 from .meshes import file_sha256
-from .registry import THESIS, THESIS_NOTE, Citation, is_semver
+from .registry import THESIS, THESIS_NOTE, Citation, FileEntry, parse_spec, registry_from_dict
 
 CARD_NAME = "DATASET_CARD.md"
 #: The licence of the datasets grasp_bench generates: the project's (pyproject.toml).
@@ -155,6 +155,21 @@ def _write_tar(path: Path, top: str, members: list[tuple[str, bytes | Path]]) ->
         raise GraspBenchError(f"{path}: cannot be written ({exc.strerror or exc})") from None
 
 
+def _check_publishable(h5: Path, name: str, version: str) -> None:
+    """Refuse a name or version the registry would not load, by the registry's own rules:
+    its ``NAME@VERSION`` key and the archive's plain file name."""
+    try:
+        ok = parse_spec(f"{name}@{version}") == (name, version)
+        FileEntry(f"{name}-v{version}.tar.gz", 0, "0" * 64)
+    except (ConfigError, ValueError):
+        ok = False
+    if not ok:
+        raise ConfigError(f"{h5}: dataset {name!r} version {version!r} cannot be published: "
+                          "the registry needs a plain name (letters, digits, . _ -, no '..') "
+                          "and a semantic version (MAJOR.MINOR.PATCH); set name and version "
+                          "in the generate preset")
+
+
 def registry_entry(name: str, version: str, description: str, archive: Path, size: int,
                    sha256: str, citation: Citation, regenerate: str, content_hash: str,
                    config_hash: str) -> str:
@@ -183,6 +198,7 @@ def release(h5_path: str | Path, out_dir: str | Path) -> tuple[Path, str]:
     -------
     The archive's path, and its registry entry as TOML text (size and sha256 filled in).
     """
+    from .config import tomllib
     from .generate import info
     from .h5io import content_hash, read
 
@@ -191,13 +207,10 @@ def release(h5_path: str | Path, out_dir: str | Path) -> tuple[Path, str]:
     if content_hash(arrays) != attrs["content_hash"]:
         raise ChecksumError(f"{h5}: its arrays do not match its recorded content hash; the "
                             "file is damaged or was edited: regenerate it before releasing")
-    data = info(h5)
+    data = info(h5, arrays, attrs)
     p = data["provenance"]
     name, version = str(p["dataset_name"]), str(p["dataset_version"])
-    if not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9._-]*", name) or not is_semver(version):
-        raise ConfigError(f"{h5}: dataset {name!r} version {version!r} cannot be published: the "
-                          "registry needs a plain name and a semantic version (MAJOR.MINOR."
-                          "PATCH); set name and version in the generate preset")
+    _check_publishable(h5, name, version)
     preset = matching_preset(p["config_hash"])
     regenerate = f"grasp-bench generate --preset {preset} --out DIR" if preset else ""
     citation = dataset_citation(name, version,
@@ -213,4 +226,10 @@ def release(h5_path: str | Path, out_dir: str | Path) -> tuple[Path, str]:
     entry = registry_entry(name, version, description, archive, archive.stat().st_size,
                            file_sha256(archive), citation, regenerate, p["content_hash"],
                            p["config_hash"])
+    try:  # what is printed must load: the registry's own checks, on the very text
+        registry_from_dict(tomllib.loads(entry), archive)
+    except ConfigError as exc:  # pragma: no cover - _check_publishable refuses it first
+        archive.unlink(missing_ok=True)
+        raise ConfigError(f"{h5}: its registry entry would not load ({exc}); nothing was "
+                          "written") from None
     return archive, entry

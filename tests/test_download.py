@@ -21,7 +21,7 @@ from click.testing import CliRunner
 import grasp_bench
 from grasp_bench.cli import main
 from grasp_bench.download import download
-from grasp_bench.errors import ChecksumError, ConfigError, GraspBenchError
+from grasp_bench.errors import ChecksumError, ConfigError, DownloadError, GraspBenchError
 from grasp_bench.registry import THESIS, load_registry, parse_spec, semver_key
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -248,8 +248,27 @@ def test_a_server_ignoring_range_restarts_from_zero(server, tmp_path):
     assert served.requests == [("/toy.h5", "bytes=1000-")]
 
 
+def test_a_stale_full_size_part_is_fetched_again_from_the_same_mirror(server, tmp_path):
+    base, served = server
+    served.files["/toy.h5"] = PAYLOAD
+    (tmp_path / "toy.h5.part").write_bytes(b"\xff" * len(PAYLOAD))  # right size, wrong bytes
+    reg = _registry(tmp_path / "r.toml", {"toy.h5": PAYLOAD}, [base])
+    assert download("toy", tmp_path, registry=reg).read_bytes() == PAYLOAD
+    assert served.requests == [("/toy.h5", None)]  # nothing to resume: once, from byte 0
+    assert not (tmp_path / "toy.h5.part").exists()
+
+
+def test_a_resumed_part_with_wrong_bytes_is_fetched_again_from_byte_0(server, tmp_path):
+    base, served = server
+    served.files["/a/toy.h5"] = served.files["/b/toy.h5"] = PAYLOAD
+    (tmp_path / "toy.h5.part").write_bytes(b"\xff" * 1000)
+    reg = _registry(tmp_path / "r.toml", {"toy.h5": PAYLOAD}, [base + "/a", base + "/b"])
+    assert download("toy", tmp_path, registry=reg).read_bytes() == PAYLOAD
+    assert served.requests == [("/a/toy.h5", "bytes=1000-"), ("/a/toy.h5", None)]
+
+
 def test_file_url_mirror(tmp_path):
-    src = tmp_path / "mirror"
+    src = tmp_path / "a mirror"  # quoted as %20 in its file:// URL
     src.mkdir()
     (src / "toy.h5").write_bytes(PAYLOAD)
     reg = _registry(tmp_path / "r.toml", {"toy.h5": PAYLOAD}, [src.as_uri()])
@@ -285,6 +304,18 @@ UNSAFE = {
     "symlink-absolute": [(_member("toy/link", tarfile.SYMTYPE, "/etc/passwd"), None)],
     "hardlink-out": [(_member("toy/hard", tarfile.LNKTYPE, "../outside.txt"), None)],
     "device": [(_member("toy/dev", tarfile.CHRTYPE), None)],
+    # The top folder "toy" becomes the target: links are judged from inside it.
+    "symlink-up-from-top": [(_member("toy/up", tarfile.SYMTYPE, ".."), None)],
+    "symlink-beside-top": [(_member("toy/s", tarfile.SYMTYPE, "../secret.txt"), None)],
+    "hardlink-beside-top": [(_member("toy/h", tarfile.LNKTYPE, "secret.txt"), None)],
+    # Two top entries (nothing stripped): x looks inside on its own, but climbs through d.
+    "symlink-through-symlink": [(_member("other.txt"), b"x"),
+                                (_member("toy/x", tarfile.SYMTYPE, "d/../.."), None),
+                                (_member("toy/d", tarfile.SYMTYPE, "."), None)],
+    "file-below-symlink": [(_member("other.txt"), b"x"),
+                           (_member("toy/x", tarfile.SYMTYPE, "d/../.."), None),
+                           (_member("toy/d", tarfile.SYMTYPE, "."), None),
+                           (_member("toy/x/evil.txt"), b"x")],
 }
 
 
@@ -305,6 +336,27 @@ def test_unsafe_archive_is_refused_and_nothing_extracted(server, tmp_path, kind)
     assert sorted(p.name for p in (tmp_path / "a").iterdir()) == ["b"]
 
 
+def _big_archive() -> bytes:
+    """A tar.gz that does not compress to nothing (so that half of it is a truncated one)."""
+    data = b"".join(hashlib.sha256(i.to_bytes(4, "big")).digest() for i in range(4000))
+    return _tar_gz([(_member("toy/a.bin"), data), (_member("toy/b.bin"), data[::-1])])
+
+
+def test_a_truncated_archive_is_one_line_and_removed(server, tmp_path):
+    base, served = server
+    archive = _big_archive()
+    cut = archive[: len(archive) // 2]  # and the registry's sha256 is that of the cut bytes
+    served.files["/toy.tar.gz"] = cut
+    reg = _registry(tmp_path / "r.toml", {"toy.tar.gz": cut}, [base])
+    folder = tmp_path / "d"
+    result = CliRunner().invoke(main, ["download", "toy", "--dir", str(folder),
+                                       "--registry", str(reg)])
+    line = _one_line_error(result)
+    assert "not a readable tar archive" in line and "EOFError" in line
+    assert "toy.tar.gz was removed" in line
+    assert list(folder.iterdir()) == []  # nothing extracted, no temporary, no archive
+
+
 def test_unreadable_archive_is_one_line(server, tmp_path):
     base, served = server
     served.files["/toy.tar.gz"] = b"this is not gzip"
@@ -312,6 +364,68 @@ def test_unreadable_archive_is_one_line(server, tmp_path):
     with pytest.raises(GraspBenchError, match="not a readable tar archive"):
         download("toy", tmp_path / "d", registry=reg)
     assert list((tmp_path / "d").iterdir()) == []
+
+
+def _marker(folder: Path) -> Path:
+    return folder / ".grasp_bench-archive.sha256"
+
+
+def test_an_extracted_folder_is_trusted_only_with_the_archives_marker(server, tmp_path):
+    base, served = server
+    archive = _tar_gz([(_member("toy/toy.h5"), PAYLOAD), (_member("toy/CARD.md"), b"# toy\n")])
+    served.files["/toy.tar.gz"] = archive
+    reg = _registry(tmp_path / "r.toml", {"toy.tar.gz": archive}, [base])
+    folder = tmp_path / "d"
+    (folder / "toy").mkdir(parents=True)
+    (folder / "toy" / "toy.h5").write_bytes(b"an older or half-written folder")
+    out = download("toy", folder, registry=reg)  # no marker: extracted again, replaced
+    assert out == folder / "toy" / "toy.h5" and out.read_bytes() == PAYLOAD
+    assert _marker(folder / "toy").read_text() == _sha(archive) + "\n"
+    assert sorted(p.name for p in (folder / "toy").iterdir()) == [
+        ".grasp_bench-archive.sha256", "CARD.md", "toy.h5"]
+    n = len(served.requests)
+    (folder / "toy" / "CARD.md").write_text("edited")  # the marker matches: used as it is
+    assert download("toy", folder, registry=reg) == out
+    assert (folder / "toy" / "CARD.md").read_text() == "edited"
+    _marker(folder / "toy").write_text("0" * 64 + "\n")  # another archive's folder
+    (folder / "toy" / "junk").write_text("x")
+    assert download("toy", folder, registry=reg) == out
+    assert (folder / "toy" / "CARD.md").read_bytes() == b"# toy\n"
+    assert not (folder / "toy" / "junk").exists()
+    _marker(folder / "toy").unlink()
+    assert download("toy", folder, registry=reg).read_bytes() == PAYLOAD
+    assert _marker(folder / "toy").is_file()
+    assert len(served.requests) == n  # the archive was verified in place each time
+    assert sorted(p.name for p in folder.iterdir()) == ["toy", "toy.tar.gz"]
+
+
+def test_an_archive_that_does_not_fit_is_kept_for_the_next_run(server, tmp_path):
+    import resource
+    import signal
+
+    base, served = server
+    archive = _tar_gz([(_member("toy/toy.h5"), PAYLOAD)])  # a few KiB, 200 KiB extracted
+    assert len(archive) < 32_768
+    served.files["/toy.tar.gz"] = archive
+    reg = _registry(tmp_path / "r.toml", {"toy.tar.gz": archive}, [base])
+    folder = tmp_path / "d"
+    # A real write failure on the target's file system: files past 64 KiB fail with EFBIG,
+    # as they would on a full disk with ENOSPC.
+    limit = resource.getrlimit(resource.RLIMIT_FSIZE)
+    handler = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (65_536, limit[1]))
+    try:
+        with pytest.raises(DownloadError) as err:
+            download("toy", folder, registry=reg)
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, limit)
+        signal.signal(signal.SIGXFSZ, handler)
+    assert "File too large" in str(err.value) and "archive is kept" in str(err.value)
+    assert "\n" not in str(err.value)
+    assert sorted(p.name for p in folder.iterdir()) == ["toy.tar.gz"]  # no folder, no temp
+    n = len(served.requests)
+    assert download("toy", folder, registry=reg).read_bytes() == PAYLOAD
+    assert len(served.requests) == n  # the kept archive was used, not fetched again
 
 
 # --------------------------------------------------------------------------- registry

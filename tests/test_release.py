@@ -188,6 +188,19 @@ def test_a_damaged_or_unpublishable_dataset_is_refused(dataset, tmp_path):
     assert list(tmp_path.glob("*.tar.gz*")) == []
 
 
+@pytest.mark.parametrize(("name", "version"), [("grasp..tiny", "0.1.0"), ("-tiny", "0.1.0"),
+                                               ("tiny@0.1.0", "0.2.0"), ("tiny", "0.1")])
+def test_a_name_or_version_the_registry_rejects_is_refused(tmp_path, name, version):
+    bad = _dataset(tmp_path / "v.h5", name=name, version=version)
+    line = _error_line(["release", str(bad)])
+    assert "cannot be published" in line and repr(name) in line
+    assert list(tmp_path.glob("*.tar.gz*")) == []
+
+
+def test_info_of_a_file_already_read_is_info_of_the_file(dataset):
+    assert info(dataset, *h5io.read(dataset)) == info(dataset)
+
+
 def test_unwritable_output_is_one_line(dataset, tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("x")
