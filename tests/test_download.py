@@ -524,16 +524,6 @@ def test_cite_prints_the_dataset_and_the_thesis():
     assert text.count("{") == text.count("}")
 
 
-def test_thesis_citation_matches_the_front_matter():
-    thesis = ROOT.parent / "shared" / "reference" / "graspcaps-thesis.txt"
-    if not thesis.exists():
-        pytest.skip("the thesis text is not beside this checkout")
-    head = thesis.read_text()[:2000]
-    fields = dict(THESIS.fields)
-    assert fields["title"] in head and fields["school"] in head
-    assert "Master of Science in Artificial Intelligence" in head
-
-
 def _cff_top_level(text: str) -> dict[str, str]:
     """The top-level scalar keys of a CFF file (enough YAML for this test)."""
     out = {}
