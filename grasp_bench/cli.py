@@ -421,7 +421,8 @@ def info_cmd(file: Path, as_json: bool) -> None:
         return
     p = data["provenance"]
     click.echo(f"{p['dataset_name']} v{p['dataset_version']} (schema {p['schema_version']}, "
-               f"grasp_bench {p['grasp_bench_version']}, git {p['git_revision'][:10]})")
+               f"grasp_bench {p['grasp_bench_version']}, git "
+               f"{p['git_revision'][:10]}{'+dirty' * p['git_revision'].endswith('+dirty')})")
     click.echo(f"  content {p['content_hash']}, config {p['config_hash'][:16]}, "
                f"master seed {p['master_seed']}, collision mesh {p['collision_mesh']}")
     click.echo(f"  {data['clouds']} clouds of {data['objects']} objects, {data['filled']} topped "

@@ -563,10 +563,21 @@ def _seed_key(name: str, index: int) -> int:
 
 
 def _git_revision() -> str:
+    """HEAD of the checkout grasp_bench runs from, with "+dirty" when the code that makes
+    data (the package, splits, the catalogue) has uncommitted changes; "unknown" outside git."""
+    here = Path(__file__).parent
+
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], capture_output=True, text=True, cwd=here,
+                              timeout=5, check=False).stdout.strip()
+
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).parent, timeout=5, check=False)
-        return out.stdout.strip() or "unknown"
+        rev = git("rev-parse", "HEAD")
+        if not rev:
+            return "unknown"
+        dirty = git("status", "--porcelain", "--untracked-files=no", "--", "../grasp_bench",
+                    "../splits", "../object_meshes")
+        return rev + ("+dirty" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         return "unknown"
 

@@ -94,7 +94,7 @@ ROOT_ATTRS: dict[str, str] = {
     "dataset_name": "dataset name, e.g. grasp_bench-tiny",
     "dataset_version": "dataset version (semantic)",
     "grasp_bench_version": "package version that wrote it",
-    "git_revision": "git revision of the package, or 'unknown'",
+    "git_revision": "git revision of the package (+dirty: uncommitted code changes), or 'unknown'",
     "config_json": "the full generate config as JSON (capture and labeller settings included)",
     "config_hash": "sha256 of the canonical config",
     "master_seed": "master seed of every per-sample seed",
