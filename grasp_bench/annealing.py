@@ -51,6 +51,12 @@ class AnnealConfig:
     #: stand at y = 0, the objects at y = 0.3-0.5: no approach back towards the robot).
     max_approach_z: float = 0.0
     min_approach_y: float = -0.5
+    #: Fingertips on the table: a grasp reaching down onto a flat object's top (cutlery lies
+    #: 2-5 mm high, the pads reach 32.5 mm past the grasp centre) whose boxes would dip below
+    #: the table is drawn back along its approach until its lowest corner is
+    #: fitness.tip_clearance / 2 above the table, by at most max_lift (m), so that the
+    #: point stays between the pads (the pad half length); 0 turns it off (table_lift).
+    max_lift: float = 0.0325
     #: Grasps below this fitness are dropped from the dataset.
     threshold: float = 0.45
     #: "true": the object's true mesh; "cloud": a watertight mesh made from the cloud.
@@ -67,6 +73,8 @@ class AnnealConfig:
         require(-1 <= self.max_approach_z <= 1 and -1 <= self.min_approach_y <= 1,
                 "approach bounds are direction components in [-1, 1]")
         require(0 <= self.threshold <= 1, "threshold must be in [0, 1]")
+        require(0 <= self.max_lift <= self.gripper.pad_length / 2,
+                "max_lift must be in [0, pad_length / 2]")
         require(self.collision_mesh in ("true", "cloud"),
                 "collision_mesh must be 'true' or 'cloud'")
 
@@ -188,6 +196,30 @@ def reachable(quaternion: np.ndarray, cfg: AnnealConfig) -> np.ndarray:
     return out
 
 
+def table_lift(points: np.ndarray, normals: np.ndarray, quaternion: np.ndarray,
+               width: np.ndarray, cfg: AnnealConfig) -> np.ndarray:
+    """Grasp centres (g, 3) for grasps on ``points`` (g, 3) with ``normals`` (g, 3): the
+    points themselves, or, for a grasp reaching down onto the top of a flat object (the
+    point at most fitness.wall_height above the table, its normal inside the normal cone
+    about the vertical) whose boxes would dip below the table, the point drawn back along
+    the approach until the lowest box corner is tip_clearance / 2 above the table, by at
+    most ``cfg.max_lift`` (further, and the grasp stays where it is, to collide)."""
+    from .gripper import box_corners
+
+    fc = cfg.fitness
+    pts = np.asarray(points, dtype=np.float64)
+    x = quat_to_matrix(quaternion)[:, :, 0]
+    low = box_corners(*world_boxes(pts, quaternion, width, cfg.gripper))[..., 2].min(
+        axis=(-1, -2))
+    flat_top = (pts[:, 2] <= fc.wall_height) & (
+        np.asarray(normals)[:, 2] >= np.cos(np.radians(fc.normal_cone)))
+    down = (x[:, 2] < -0.1) & flat_top
+    lift = np.where(down, (fc.tip_clearance / 2 - low) / np.where(down, -x[:, 2], 1.0), 0.0)
+    lift = np.where((lift > 0) & (lift <= cfg.max_lift), lift, 0.0)
+    out: np.ndarray = pts - x * lift[:, None]
+    return out
+
+
 def _collides(scene: CollisionScene, position: np.ndarray, q: np.ndarray, w: np.ndarray,
               gripper: GripperConfig) -> np.ndarray:
     centres, rot, half = world_boxes(position, q, w, gripper)
@@ -215,6 +247,7 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
     pts = np.asarray(points, dtype=np.float64)
     g = len(index)
     pos = pts[index]
+    nrm = np.asarray(normals, dtype=np.float64)[index]
     fc, gc = cfg.fitness, cfg.gripper
     centre = centre_factor(pts, index)
     # Start each grasp from the first collision-free of init_tries random starts, if any:
@@ -230,14 +263,15 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
         todo = np.flatnonzero(hit)
         if len(todo) == 0:
             break
-        free = ~timed("collision", _collides, scene, pos[todo], tries[k, todo],
-                      widths[k, todo], gc)
+        at = table_lift(pos[todo], nrm[todo], tries[k, todo], widths[k, todo], cfg)
+        free = ~timed("collision", _collides, scene, at, tries[k, todo], widths[k, todo], gc)
         q[todo[free]] = tries[k, todo[free]]
         w[todo[free]] = widths[k, todo[free]]
         hit[todo[free]] = False
-    f = timed("fitness", factors, pts, normals, index, q, w, fc, gc, centre)
+    at = table_lift(pos, nrm, q, w, cfg)
+    f = timed("fitness", factors, pts, normals, index, q, w, fc, gc, centre, at)
     fit = combine(f, hit, fc)
-    best = (q.copy(), w.copy(), f.copy(), fit.copy(), hit.copy())
+    best = (q.copy(), w.copy(), f.copy(), fit.copy(), hit.copy(), at.copy())
     decay = (cfg.t_end / cfg.t_start) ** (1.0 / max(cfg.iterations - 1, 1))
     for it in range(cfg.iterations):
         temp = cfg.t_start * decay**it
@@ -246,26 +280,29 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
         w_new = np.clip(w + rng.standard_normal(g) * cfg.width_step * scale, 0.0, gc.max_width)
         u = rng.random(g)
         ok = reachable(q_new, cfg)
-        f_new = timed("fitness", factors, pts, normals, index, q_new, w_new, fc, gc, centre)
+        at_new = table_lift(pos, nrm, q_new, w_new, cfg)
+        f_new = timed("fitness", factors, pts, normals, index, q_new, w_new, fc, gc, centre,
+                      at_new)
         hit_new = np.ones(g, dtype=bool)
         if ok.any():
-            hit_new[ok] = timed("collision", _collides, scene, pos[ok], q_new[ok], w_new[ok],
-                                gc)
+            hit_new[ok] = timed("collision", _collides, scene, at_new[ok], q_new[ok],
+                                w_new[ok], gc)
         fit_new = combine(f_new, hit_new, fc)
         delta = fit_new - fit
         accept = ok & ~(hit_new & ~hit) & ((delta >= 0) | (u < np.exp(np.minimum(delta, 0) / temp)))
         q = np.where(accept[:, None], q_new, q)
         w = np.where(accept, w_new, w)
+        at = np.where(accept[:, None], at_new, at)
         f = np.where(accept[:, None], f_new, f)
         fit = np.where(accept, fit_new, fit)
         hit = np.where(accept, hit_new, hit)
         better = ~hit & (fit > best[3])
         best = (np.where(better[:, None], q, best[0]), np.where(better, w, best[1]),
                 np.where(better[:, None], f, best[2]), np.where(better, fit, best[3]),
-                np.where(better, False, best[4]))
-    q, w, f, fit, hit = best
+                np.where(better, False, best[4]), np.where(better[:, None], at, best[5]))
+    q, w, f, fit, hit, at = best
     kept = ~hit & (fit >= cfg.threshold)
-    return Labels(np.asarray(index), pos, q, w, f, fit, hit, kept)
+    return Labels(np.asarray(index), at, q, w, f, fit, hit, kept)
 
 
 def label_cloud(points: np.ndarray, normals: np.ndarray, cfg: AnnealConfig,

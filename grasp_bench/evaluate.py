@@ -207,10 +207,12 @@ class Evaluator:
             hit = CollisionScene(v, f).collide(centres, rot, half).any()
             pts = self.arrays["clouds"]["points"][r].astype(np.float64)
             normals = self.arrays["clouds"]["normals"][r].astype(np.float64)
-            # The grasp's fitness on the cloud, centred on the cloud point nearest its centre.
+            # The grasp's fitness on the cloud, as the labeller scores it: centred where it is,
+            # on the cloud point nearest its centre (factor 1).
             i = int(np.argmin(((pts - pos) ** 2).sum(axis=1)))
             fit = combine(factors(pts, normals, np.array([i]), q[None], np.array([w]),
-                                  label.fitness, label.gripper), np.array([hit]), label.fitness)
+                                  label.fitness, label.gripper, position=pos[None]),
+                          np.array([hit]), label.fitness)
             ok.append(bool(not hit and fit[0] >= label.threshold))
         return ok
 

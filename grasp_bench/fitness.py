@@ -23,6 +23,17 @@ is in [0, 1]; the fitness is their weighted mean, and 0 for a colliding grasp.
    20 neighbours. Measured (labels report, 16 objects): scored as the plain mean |n . y|,
    this factor separated held from dropped grasps with ROC AUC 0.79, and big balls grasped
    above their equator (27 degrees off the axis) still scored 0.85.
+   *Fingertips on the table.* A single view of a flat object (cutlery, a spatula, a low
+   box) sees only its top; a gripper reaching over it with its fingertips resting on the
+   table (``on_table``: approach downwards, lowest box corner between the table top and
+   ``tip_clearance`` above it) squeezes the walls below that top, which the cloud does not
+   show. There, a contact point at most ``wall_height`` above the table whose normal
+   faces the approach (inside the cone about x) stands for the wall under it. The wall
+   runs along the cloud's edge at the finger's nearest point: the major axis of the
+   spread, in the grasp's y-z plane, of the points within ``wall_radius`` of it (at least
+   3; a straight edge's neighbourhood is a half disc, longest along the edge). The wall's
+   normal is perpendicular to the edge and is scored like a seen normal. Measured: the
+   note of issue 4.
 5. ``width``: 1 - width / max_width, the thesis' small penalty on opening.
 """
 
@@ -34,7 +45,7 @@ import numpy as np
 
 from . import kernels
 from .config import require
-from .gripper import GripperConfig
+from .gripper import GripperConfig, box_corners, world_boxes
 from .transforms import quat_to_matrix
 
 FACTORS = ("centre", "between", "contact", "normals", "width")
@@ -60,6 +71,12 @@ class FitnessConfig:
     contact_scale: float = 0.010
     normal_band: float = 0.003
     normal_cone: float = 30.0
+    #: Fingertips at most this high above the table (m) rest on it (factor 4's walls).
+    tip_clearance: float = 0.0015
+    #: Radius (m) of the neighbourhood that gives an unseen wall's direction (factor 4).
+    wall_radius: float = 0.010
+    #: Only a flat object's top stands for a wall: contact points at most this high (m).
+    wall_height: float = 0.020
 
     def __post_init__(self) -> None:
         w = self.weights()
@@ -67,6 +84,8 @@ class FitnessConfig:
         require(self.full_between > 0 and self.contact_scale > 0 and self.normal_band >= 0,
                 "need full_between > 0, contact_scale > 0 and normal_band >= 0")
         require(0 < self.normal_cone < 90, "normal_cone must be in (0, 90) degrees")
+        require(self.tip_clearance >= 0 and self.wall_radius > 0,
+                "need tip_clearance >= 0 and wall_radius > 0")
 
     def cone_score(self, cos_to_axis: np.ndarray) -> np.ndarray:
         """Factor 4's score of |n . y| values: 0 outside the cone, 1 along the axis."""
@@ -87,22 +106,41 @@ def centre_factor(points: np.ndarray, index: np.ndarray) -> np.ndarray:
     return np.clip(1.0 - d / r, 0.0, 1.0) if r > 0 else np.ones(len(index))
 
 
+def on_table(position: np.ndarray, quaternion: np.ndarray, width: np.ndarray,
+             cfg: FitnessConfig, gripper: GripperConfig) -> np.ndarray:
+    """Whether grasps (position (g, 3), quaternion (g, 4), width (g,)) reach down with their
+    fingertips resting on the table: approach downwards (x_z below -0.1) and the lowest box
+    corner at most ``cfg.tip_clearance`` above z = 0 (and not below it)."""
+    corners = box_corners(*world_boxes(position, quaternion, width, gripper))
+    low = corners[..., 2].min(axis=(-1, -2))
+    down = quat_to_matrix(quaternion)[:, 2, 0] < -0.1
+    out: np.ndarray = down & (low >= 0.0) & (low <= cfg.tip_clearance)
+    return out
+
+
 def factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, quaternion: np.ndarray,
             width: np.ndarray, cfg: FitnessConfig, gripper: GripperConfig,
-            centre: np.ndarray | None = None) -> np.ndarray:
-    """The five factors (g, 5) of g grasps centred on ``points[index]`` with rotations
-    ``quaternion`` (g, 4) and openings ``width`` (g,); ``centre`` is factor 1 if already
-    known. One compiled pass over the cloud per grasp (kernels.grasp_factors)."""
+            centre: np.ndarray | None = None, position: np.ndarray | None = None
+            ) -> np.ndarray:
+    """The five factors (g, 5) of g grasps on the points ``points[index]``, centred there or
+    at ``position`` (g, 3) (a grasp lifted along its approach, annealing.table_lift), with
+    rotations ``quaternion`` (g, 4) and openings ``width`` (g,); ``centre`` is factor 1 if
+    already known. One compiled pass over the cloud per grasp (kernels.grasp_factors)."""
     pts = np.ascontiguousarray(points, dtype=np.float64)
     nrm = np.ascontiguousarray(normals, dtype=np.float64)
-    rot = np.ascontiguousarray(quat_to_matrix(quaternion))  # (g, 3, 3), columns the axes
+    q = np.asarray(quaternion, dtype=np.float64)
+    rot = np.ascontiguousarray(quat_to_matrix(q))  # (g, 3, 3), columns the axes
     w = np.ascontiguousarray(width, dtype=np.float64)
     idx = np.ascontiguousarray(index, dtype=np.int64)
+    at = np.ascontiguousarray(pts[idx] if position is None else position, dtype=np.float64)
     params = np.array([gripper.pad_length / 2, gripper.pad_width / 2, cfg.contact_scale,
-                       cfg.normal_band, np.cos(np.radians(cfg.normal_cone))])
+                       cfg.normal_band, np.cos(np.radians(cfg.normal_cone)), cfg.wall_radius,
+                       cfg.wall_height])
     out = np.zeros((len(w), 5))
     out[:, 0] = centre_factor(pts, idx) if centre is None else centre
-    between, out[:, 2], out[:, 3] = kernels.grasp_factors(pts, nrm, idx, rot, w, params).T
+    table = np.ascontiguousarray(on_table(at, q, w, cfg, gripper))
+    between, out[:, 2], out[:, 3] = kernels.grasp_factors(pts, nrm, at, rot, w, table,
+                                                          params).T
     out[:, 1] = np.minimum(between / cfg.full_between, 1.0)
     out[:, 4] = 1.0 - np.clip(w / gripper.max_width, 0.0, 1.0)
     return out
@@ -116,29 +154,49 @@ def combine(f: np.ndarray, colliding: np.ndarray, cfg: FitnessConfig) -> np.ndar
 
 
 def factors_reference(points: np.ndarray, normals: np.ndarray, i: int, quaternion: np.ndarray,
-                      width: float, cfg: FitnessConfig, gripper: GripperConfig) -> np.ndarray:
+                      width: float, cfg: FitnessConfig, gripper: GripperConfig,
+                      position: np.ndarray | None = None) -> np.ndarray:
     """The five factors (5,) of one grasp, one point at a time (the obvious way; for tests)."""
     pts = np.asarray(points, dtype=np.float64)
-    r = quat_to_matrix(np.asarray(quaternion))
+    q = np.asarray(quaternion, dtype=np.float64)
+    at = pts[i] if position is None else np.asarray(position, dtype=np.float64)
+    r = quat_to_matrix(q)
     centroid = pts.mean(axis=0)
     radius = max(float(np.linalg.norm(p - centroid)) for p in pts)
     f1 = 1.0 - float(np.linalg.norm(pts[i] - centroid)) / radius if radius > 0 else 1.0
-    inside: list[tuple[float, float, np.ndarray]] = []  # (gap left, gap right, normal)
-    for p, n in zip(pts, normals, strict=True):
-        x, y, z = r.T @ (p - pts[i])
+    lowest = min(float(c[2]) for c in box_corners(*world_boxes(at, q, width, gripper))
+                 .reshape(-1, 3))
+    tips_down = r[2, 0] < -0.1 and 0.0 <= lowest <= cfg.tip_clearance
+    cos_cone = np.cos(np.radians(cfg.normal_cone))
+    # (gap left, gap right, normal, local y, local z, height)
+    inside: list[tuple[float, float, np.ndarray, float, float, float]] = []
+    local = [(r.T @ (p - at), np.asarray(n, dtype=np.float64)) for p, n in zip(pts, normals,
+                                                                             strict=True)]
+    for ((x, y, z), n), height in zip(local, pts[:, 2], strict=True):
         if abs(x) <= gripper.pad_length / 2 and abs(z) <= gripper.pad_width / 2 and (
                 abs(y) < width / 2):
-            inside.append((y + width / 2, width / 2 - y, np.asarray(n, dtype=np.float64)))
+            inside.append((y + width / 2, width / 2 - y, n, y, z, float(height)))
     f2 = min(len(inside) / (cfg.full_between * len(pts)), 1.0)
     f3 = f4 = 0.0
     if inside:
-        dl = min(g for g, _, _ in inside)
-        dr = min(g for _, g, _ in inside)
+        dl = min(c[0] for c in inside)
+        dr = min(c[1] for c in inside)
         f3 = float(np.exp(-(dl + dr) / (2 * cfg.contact_scale)))
-        left = [float(cfg.cone_score(np.abs(n @ r[:, 1]))) for g, _, n in inside
-                if g <= dl + cfg.normal_band]
-        right = [float(cfg.cone_score(np.abs(n @ r[:, 1]))) for _, g, n in inside
-                 if g <= dr + cfg.normal_band]
-        f4 = 0.5 * (float(np.mean(left)) + float(np.mean(right)))
+        sides = []
+        for side, d in ((0, dl), (1, dr)):
+            contacts = [c for c in inside if c[side] <= d + cfg.normal_band]
+            nearest = next(c for c in inside if c[side] == d)
+            walls = [c for c in contacts if tips_down and abs(c[2] @ r[:, 0]) >= cos_cone
+                     and c[5] <= cfg.wall_height]
+            seen = [float(cfg.cone_score(abs(c[2] @ r[:, 1]))) for c in contacts
+                    if not any(c is w for w in walls)]
+            wall = 0.0
+            yz = np.array([[v[1] - nearest[3], v[2] - nearest[4]] for v, _ in local])
+            yz = yz[(yz**2).sum(axis=1) <= cfg.wall_radius**2]
+            if walls and len(yz) >= 3:
+                _, vecs = np.linalg.eigh(np.cov(yz.T, bias=True))
+                wall = float(cfg.cone_score(abs(vecs[1, 1])))  # the edge's z part
+            sides.append((sum(seen) + len(walls) * wall) / len(contacts))
+        f4 = 0.5 * (sides[0] + sides[1])
     f5 = 1.0 - min(max(width / gripper.max_width, 0.0), 1.0)
     return np.array([max(min(f1, 1.0), 0.0), f2, f3, f4, f5])

@@ -224,33 +224,47 @@ def has_neighbours(points: np.ndarray, radius: float, k: int) -> np.ndarray:  # 
 
 
 @njit(cache=True)
-def grasp_factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, rot: np.ndarray,
-                  width: np.ndarray, params: np.ndarray) -> np.ndarray:  # pragma: no cover
-    """Factors 2-4 of fitness.py for g grasps (columns 0-2 of the (g, 3) result): the share
-    of points between the fingers (before the full_between scaling), the contact score and
-    the normals score. ``params``: pad half length, pad half width, contact scale, normal
-    band, cos of the normal cone."""
+def grasp_factors(points: np.ndarray, normals: np.ndarray, centres: np.ndarray, rot: np.ndarray,
+                  width: np.ndarray, on_table: np.ndarray, params: np.ndarray
+                  ) -> np.ndarray:  # pragma: no cover
+    """Factors 2-4 of fitness.py for g grasps centred at ``centres`` (g, 3) (columns 0-2 of
+    the (g, 3) result): the share of points between the fingers (before the full_between
+    scaling), the contact score and the normals score. ``on_table`` (g,) marks grasps whose
+    fingertips rest on the table: there a contact point that faces the approach (|n . x| at
+    least the cone's cosine) stands for the unseen wall below it, whose normal is taken
+    perpendicular to the cloud's edge at the finger's nearest point (_wall_score; see
+    fitness.py, factor 4), if it lies at most ``wall_height`` above the table. ``params``:
+    pad half length, pad half width, contact scale, normal band, cos of the normal cone,
+    wall radius, wall height."""
     hx, hz, scale, band, cos_cone = params[0], params[1], params[2], params[3], params[4]
-    g, n = index.shape[0], points.shape[0]
+    radius, wall_height = params[5], params[6]
+    g, n = centres.shape[0], points.shape[0]
     out = np.zeros((g, 3))
     gap_l = np.empty(n)
     gap_r = np.empty(n)
+    loc_y = np.empty(n)
+    loc_z = np.empty(n)
     for k in range(g):
-        c = points[index[k]]
+        c = centres[k]
         half = width[k] / 2
         count = 0
         d_l, d_r = np.inf, np.inf
+        near_l, near_r = 0, 0
         for i in range(n):
             dx, dy, dz = points[i, 0] - c[0], points[i, 1] - c[1], points[i, 2] - c[2]
             lx = dx * rot[k, 0, 0] + dy * rot[k, 1, 0] + dz * rot[k, 2, 0]
             ly = dx * rot[k, 0, 1] + dy * rot[k, 1, 1] + dz * rot[k, 2, 1]
             lz = dx * rot[k, 0, 2] + dy * rot[k, 1, 2] + dz * rot[k, 2, 2]
+            loc_y[i] = ly
+            loc_z[i] = lz
             if abs(lx) <= hx and abs(lz) <= hz and abs(ly) < half:
                 count += 1
                 gap_l[i] = ly + half
                 gap_r[i] = half - ly
-                d_l = min(d_l, gap_l[i])
-                d_r = min(d_r, gap_r[i])
+                if gap_l[i] < d_l:
+                    d_l, near_l = gap_l[i], i
+                if gap_r[i] < d_r:
+                    d_r, near_r = gap_r[i], i
             else:
                 gap_l[i] = np.inf
                 gap_r[i] = np.inf
@@ -258,18 +272,61 @@ def grasp_factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, ro
             continue
         out[k, 0] = count / n
         out[k, 1] = math.exp(-(d_l + d_r) / (2 * scale))
+        # Per finger: the summed scores of its seen contacts, and how many stand for an
+        # unseen wall.
         s_l, n_l, s_r, n_r = 0.0, 0, 0.0, 0
+        walls_l, walls_r = 0, 0
         for i in range(n):
             if gap_l[i] == np.inf:
                 continue
+            nx = abs(normals[i, 0] * rot[k, 0, 0] + normals[i, 1] * rot[k, 1, 0]
+                     + normals[i, 2] * rot[k, 2, 0])
+            wall = on_table[k] and nx >= cos_cone and points[i, 2] <= wall_height
             ny = abs(normals[i, 0] * rot[k, 0, 1] + normals[i, 1] * rot[k, 1, 1]
                      + normals[i, 2] * rot[k, 2, 1])
             score = min(max((ny - cos_cone) / (1.0 - cos_cone), 0.0), 1.0)
             if gap_l[i] <= d_l + band:
-                s_l += score
                 n_l += 1
+                if wall:
+                    walls_l += 1
+                else:
+                    s_l += score
             if gap_r[i] <= d_r + band:
-                s_r += score
                 n_r += 1
+                if wall:
+                    walls_r += 1
+                else:
+                    s_r += score
+        if walls_l:
+            s_l += walls_l * _wall_score(loc_y, loc_z, near_l, radius, cos_cone)
+        if walls_r:
+            s_r += walls_r * _wall_score(loc_y, loc_z, near_r, radius, cos_cone)
         out[k, 2] = 0.5 * (s_l / n_l + s_r / n_r)
     return out
+
+
+@njit(cache=True)
+def _wall_score(loc_y: np.ndarray, loc_z: np.ndarray, near: int, radius: float,
+                cos_cone: float) -> float:  # pragma: no cover
+    """Factor 4's score of the unseen wall at a finger's nearest point ``near``: the wall
+    runs along the cloud's edge there, the major axis of the spread (in the grasp's y-z
+    plane) of the points within ``radius`` of it; its normal lies perpendicular to that, so
+    its alignment with the closing axis y is the |sin| of the edge's angle to y."""
+    m0, my, mz, myy, mzz, myz = 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+    r2 = radius * radius
+    for i in range(loc_y.shape[0]):
+        y, z = loc_y[i] - loc_y[near], loc_z[i] - loc_z[near]
+        if y * y + z * z <= r2:
+            m0 += 1.0
+            my += y
+            mz += z
+            myy += y * y
+            mzz += z * z
+            myz += y * z
+    if m0 < 3:
+        return 0.0
+    a = myy / m0 - (my / m0) ** 2
+    c = mzz / m0 - (mz / m0) ** 2
+    b = myz / m0 - (my / m0) * (mz / m0)
+    phi = 0.5 * math.atan2(2.0 * b, a - c)
+    return min(max((abs(math.sin(phi)) - cos_cone) / (1.0 - cos_cone), 0.0), 1.0)

@@ -9,7 +9,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from grasp_bench.annealing import AnnealConfig, cloud_mesh, label_cloud, reachable
+from grasp_bench.annealing import (
+    AnnealConfig,
+    cloud_mesh,
+    label_cloud,
+    load_label_config,
+    reachable,
+)
 from grasp_bench.capture import capture, capture_seed, load_capture_config
 from grasp_bench.collision import collide_reference
 from grasp_bench.gripper import world_boxes
@@ -98,3 +104,26 @@ def test_cloud_wider_than_the_gripper_scores_low():
     labels = label_cloud(wall, normals, SMALL, rng, true_mesh=(slab.vertices, slab.faces))
     assert not labels.kept.any() and labels.reason is not None
     assert (labels.fitness < SMALL.threshold).all()
+
+
+def test_a_fork_lying_flat_gets_fingertip_grasps_that_hold(catalogue):
+    """A fork is 3 mm high: its grasps reach down with the fingertips on the table, drawn
+    back along the approach from the point they are annealed on, and the best one lifts it."""
+    from grasp_bench.fitness import on_table
+    from grasp_bench.physics import grasp_trial
+
+    cap = capture(catalogue, "fork_02", load_capture_config(), capture_seed(2023, "fork_02", 0))
+    p = cap.processed
+    cfg = load_label_config()
+    pose = cap.placement.pose
+    labels = _label(catalogue, cap, cfg)
+    kept = np.flatnonzero(labels.kept)
+    assert len(kept) >= 5
+    tips = on_table(labels.position[kept], labels.quaternion[kept], labels.width[kept],
+                    cfg.fitness, cfg.gripper)
+    assert tips.all()
+    drawn_back = labels.position[kept] - p.points[labels.index[kept]]
+    assert (np.linalg.norm(drawn_back, axis=1) > 0.02).all()
+    best = kept[np.argmax(labels.fitness[kept])]
+    assert grasp_trial(catalogue, "fork_02", pose, labels.position[best],
+                       labels.quaternion[best], float(labels.width[best])).success

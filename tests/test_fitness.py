@@ -55,3 +55,56 @@ def test_square_grasp_beats_a_slanted_one_and_collision_zeroes():
     assert f_sq[0, 3] > 0.8 > f_sl[0, 3]
     fit = combine(np.vstack([f_sq, f_sq]), np.array([False, True]), F)
     assert fit[0] > 0 and fit[1] == 0
+
+
+def _knife_cloud(rng, n=800):
+    """The top of a 20 mm wide, 3 mm thick strip lying on the table along x: all a single
+    view sees of a knife. Normals straight up."""
+    pts = np.column_stack([rng.uniform(-0.1, 0.1, n), 0.4 + rng.uniform(-0.01, 0.01, n),
+                           np.full(n, 0.003)])
+    return pts, np.tile([0.0, 0.0, 1.0], (n, 1))
+
+
+def _top_down(angle):
+    """Approach straight down, closing axis turned by ``angle`` from across the strip."""
+    from grasp_bench.transforms import matrix_to_quat
+
+    down = np.array([0.0, 0.0, -1.0])
+    y = np.array([np.sin(angle), np.cos(angle), 0.0])
+    return matrix_to_quat(np.stack([down, y, np.cross(down, y)], -1))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_fingertips_on_the_table_agree_with_reference(seed):
+    from grasp_bench.annealing import AnnealConfig, table_lift
+
+    rng = np.random.default_rng(seed)
+    pts, nrm = _knife_cloud(rng)
+    g = 12
+    index = rng.integers(0, len(pts), g)
+    q = np.stack([_top_down(a) for a in rng.uniform(-0.6, 0.6, g)])
+    w = rng.uniform(0.025, 0.06, g)
+    at = table_lift(pts[index], nrm[index], q, w, AnnealConfig())
+    assert np.allclose(at[:, 2], G.pad_length / 2 + F.tip_clearance / 2)  # tips 0.75 mm up
+    fast = factors(pts, nrm, index, q, w, F, G, position=at)
+    for k in range(g):
+        ref = factors_reference(pts, nrm, int(index[k]), q[k], float(w[k]), F, G, position=at[k])
+        assert np.allclose(fast[k], ref, atol=1e-6), k
+
+
+def test_walls_under_a_flat_top_score_when_the_fingertips_rest_on_the_table():
+    from grasp_bench.annealing import AnnealConfig, table_lift
+
+    pts, nrm = _knife_cloud(np.random.default_rng(3))
+    i = int(np.argmin(np.linalg.norm(pts - [0.0, 0.4, 0.003], axis=1)))
+    scores = []
+    for angle in (0.0, np.radians(50)):
+        q = _top_down(angle)[None]
+        w = np.array([0.035])
+        at = table_lift(pts[[i]], nrm[[i]], q, w, AnnealConfig())
+        scores.append(factors(pts, nrm, np.array([i]), q, w, F, G, position=at)[0, 3])
+        # Centred on the point itself the fingertips are under the table: no walls assumed
+        # (and the grasp collides with the table anyway).
+        assert factors(pts, nrm, np.array([i]), q, w, F, G)[0, 3] == 0.0
+    square, slanted = scores
+    assert square > 0.9 and slanted < 0.5
