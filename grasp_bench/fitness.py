@@ -32,8 +32,8 @@ is in [0, 1]; the fitness is their weighted mean, and 0 for a colliding grasp.
    runs along the cloud's edge at the finger's nearest point: the major axis of the
    spread, in the grasp's y-z plane, of the points within ``wall_radius`` of it (at least
    3; a straight edge's neighbourhood is a half disc, longest along the edge). The wall's
-   normal is perpendicular to the edge and is scored like a seen normal. Measured: the
-   note of issue 4.
+   normal is perpendicular to the edge, scored like a seen normal times ``wall_weight``.
+   Measured: the note of issue 4.
 5. ``width``: 1 - width / max_width, the thesis' small penalty on opening.
 """
 
@@ -77,6 +77,11 @@ class FitnessConfig:
     wall_radius: float = 0.010
     #: Only a flat object's top stands for a wall: contact points at most this high (m).
     wall_height: float = 0.020
+    #: An unseen wall's score counts this much of a seen normal's (its direction is a
+    #: guess: with 1.0, fingertip grasps on cutlery and tools scored above every other
+    #: grasp and held in 70 % of trials, and fitness above 0.6 predicted success worse
+    #: than fitness 0.5-0.6).
+    wall_weight: float = 0.5
 
     def __post_init__(self) -> None:
         w = self.weights()
@@ -84,8 +89,9 @@ class FitnessConfig:
         require(self.full_between > 0 and self.contact_scale > 0 and self.normal_band >= 0,
                 "need full_between > 0, contact_scale > 0 and normal_band >= 0")
         require(0 < self.normal_cone < 90, "normal_cone must be in (0, 90) degrees")
-        require(self.tip_clearance >= 0 and self.wall_radius > 0,
-                "need tip_clearance >= 0 and wall_radius > 0")
+        require(self.tip_clearance >= 0 and self.wall_radius > 0
+                and 0 <= self.wall_weight <= 1,
+                "need tip_clearance >= 0, wall_radius > 0 and wall_weight in [0, 1]")
 
     def cone_score(self, cos_to_axis: np.ndarray) -> np.ndarray:
         """Factor 4's score of |n . y| values: 0 outside the cone, 1 along the axis."""
@@ -135,7 +141,7 @@ def factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, quaterni
     at = np.ascontiguousarray(pts[idx] if position is None else position, dtype=np.float64)
     params = np.array([gripper.pad_length / 2, gripper.pad_width / 2, cfg.contact_scale,
                        cfg.normal_band, np.cos(np.radians(cfg.normal_cone)), cfg.wall_radius,
-                       cfg.wall_height])
+                       cfg.wall_height, cfg.wall_weight])
     out = np.zeros((len(w), 5))
     out[:, 0] = centre_factor(pts, idx) if centre is None else centre
     table = np.ascontiguousarray(on_table(at, q, w, cfg, gripper))
@@ -195,7 +201,7 @@ def factors_reference(points: np.ndarray, normals: np.ndarray, i: int, quaternio
             yz = yz[(yz**2).sum(axis=1) <= cfg.wall_radius**2]
             if walls and len(yz) >= 3:
                 _, vecs = np.linalg.eigh(np.cov(yz.T, bias=True))
-                wall = float(cfg.cone_score(abs(vecs[1, 1])))  # the edge's z part
+                wall = cfg.wall_weight * float(cfg.cone_score(abs(vecs[1, 1])))  # edge's z
             sides.append((sum(seen) + len(walls) * wall) / len(contacts))
         f4 = 0.5 * (sides[0] + sides[1])
     f5 = 1.0 - min(max(width / gripper.max_width, 0.0), 1.0)

@@ -235,9 +235,9 @@ def grasp_factors(points: np.ndarray, normals: np.ndarray, centres: np.ndarray, 
     perpendicular to the cloud's edge at the finger's nearest point (_wall_score; see
     fitness.py, factor 4), if it lies at most ``wall_height`` above the table. ``params``:
     pad half length, pad half width, contact scale, normal band, cos of the normal cone,
-    wall radius, wall height."""
+    wall radius, wall height, wall weight."""
     hx, hz, scale, band, cos_cone = params[0], params[1], params[2], params[3], params[4]
-    radius, wall_height = params[5], params[6]
+    radius, wall_height, wall_weight = params[5], params[6], params[7]
     g, n = centres.shape[0], points.shape[0]
     out = np.zeros((g, 3))
     gap_l = np.empty(n)
@@ -298,9 +298,9 @@ def grasp_factors(points: np.ndarray, normals: np.ndarray, centres: np.ndarray, 
                 else:
                     s_r += score
         if walls_l:
-            s_l += walls_l * _wall_score(loc_y, loc_z, near_l, radius, cos_cone)
+            s_l += walls_l * wall_weight * _wall_score(loc_y, loc_z, near_l, radius, cos_cone)
         if walls_r:
-            s_r += walls_r * _wall_score(loc_y, loc_z, near_r, radius, cos_cone)
+            s_r += walls_r * wall_weight * _wall_score(loc_y, loc_z, near_r, radius, cos_cone)
         out[k, 2] = 0.5 * (s_l / n_l + s_r / n_r)
     return out
 

@@ -107,4 +107,4 @@ def test_walls_under_a_flat_top_score_when_the_fingertips_rest_on_the_table():
         # (and the grasp collides with the table anyway).
         assert factors(pts, nrm, np.array([i]), q, w, F, G)[0, 3] == 0.0
     square, slanted = scores
-    assert square > 0.9 and slanted < 0.5
+    assert square > 0.9 * F.wall_weight and slanted < 0.5 * F.wall_weight
