@@ -75,8 +75,9 @@ GROUPS: dict[str, tuple[Field, ...]] = {
     ),
     "grasps": (
         _f("cloud_index", "int32", (), "row in clouds/"),
-        _f("point_index", "int16", (), "the cloud point the grasp is centred on (0..1023)"),
-        _f("position", "float32", (3,), "grasp frame origin (gap centre), world frame"),
+        _f("point_index", "int16", (), "the cloud point the grasp was annealed on (0..1023)"),
+        _f("position", "float32", (3,), "grasp frame origin (gap centre), world frame: the "
+           "point, or drawn back along the approach with the fingertips on the table"),
         _f("quaternion", "float32", (4,), "grasp rotation (w, x, y, z), w >= 0"),
         _f("width", "float32", (), "opening, metres"),
         _f("fitness", "float32", (), "weighted fitness in [0, 1]; 0 when colliding"),
