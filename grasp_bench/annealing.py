@@ -197,13 +197,15 @@ def reachable(quaternion: np.ndarray, cfg: AnnealConfig) -> np.ndarray:
 
 
 def table_lift(points: np.ndarray, normals: np.ndarray, quaternion: np.ndarray,
-               width: np.ndarray, cfg: AnnealConfig) -> np.ndarray:
-    """Grasp centres (g, 3) for grasps on ``points`` (g, 3) with ``normals`` (g, 3): the
-    points themselves, or, for a grasp reaching down onto the top of a flat object (the
-    point at most fitness.wall_height above the table, its normal inside the normal cone
-    about the vertical) whose boxes would dip below the table, the point drawn back along
-    the approach until the lowest box corner is tip_clearance / 2 above the table, by at
-    most ``cfg.max_lift`` (further, and the grasp stays where it is, to collide)."""
+               width: np.ndarray, cfg: AnnealConfig) -> tuple[np.ndarray, np.ndarray]:
+    """Grasp centres (g, 3) for grasps on ``points`` (g, 3) with ``normals`` (g, 3), and
+    which of them rest their fingertips on the table (fitness.on_table, from the same
+    corners). A centre is the point itself, or, for a grasp reaching down onto the top of a
+    flat object (the point at most fitness.wall_height above the table, its normal inside
+    the normal cone about the vertical) whose boxes would dip below the table, the point
+    drawn back along the approach until the lowest box corner is tip_clearance / 2 above
+    the table, by at most ``cfg.max_lift`` (further, and the grasp stays where it is, to
+    collide)."""
     from .gripper import box_corners
 
     fc = cfg.fitness
@@ -213,11 +215,16 @@ def table_lift(points: np.ndarray, normals: np.ndarray, quaternion: np.ndarray,
         axis=(-1, -2))
     flat_top = (pts[:, 2] <= fc.wall_height) & (
         np.asarray(normals)[:, 2] >= np.cos(np.radians(fc.normal_cone)))
-    down = (x[:, 2] < -0.1) & flat_top
-    lift = np.where(down, (fc.tip_clearance / 2 - low) / np.where(down, -x[:, 2], 1.0), 0.0)
+    down = x[:, 2] < -0.1
+    lifting = down & flat_top
+    lift = np.where(lifting, (fc.tip_clearance / 2 - low) / np.where(lifting, -x[:, 2], 1.0),
+                    0.0)
     lift = np.where((lift > 0) & (lift <= cfg.max_lift), lift, 0.0)
+    # Drawn back by lift along x, every corner rises by -x_z lift.
+    low = low - x[:, 2] * lift
+    tips: np.ndarray = down & (low >= 0.0) & (low <= fc.tip_clearance)
     out: np.ndarray = pts - x * lift[:, None]
-    return out
+    return out, tips
 
 
 def _collides(scene: CollisionScene, position: np.ndarray, q: np.ndarray, w: np.ndarray,
@@ -263,13 +270,13 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
         todo = np.flatnonzero(hit)
         if len(todo) == 0:
             break
-        at = table_lift(pos[todo], nrm[todo], tries[k, todo], widths[k, todo], cfg)
+        at, _ = table_lift(pos[todo], nrm[todo], tries[k, todo], widths[k, todo], cfg)
         free = ~timed("collision", _collides, scene, at, tries[k, todo], widths[k, todo], gc)
         q[todo[free]] = tries[k, todo[free]]
         w[todo[free]] = widths[k, todo[free]]
         hit[todo[free]] = False
-    at = table_lift(pos, nrm, q, w, cfg)
-    f = timed("fitness", factors, pts, normals, index, q, w, fc, gc, centre, at)
+    at, tips = table_lift(pos, nrm, q, w, cfg)
+    f = timed("fitness", factors, pts, normals, index, q, w, fc, gc, centre, at, tips)
     fit = combine(f, hit, fc)
     best = (q.copy(), w.copy(), f.copy(), fit.copy(), hit.copy(), at.copy())
     decay = (cfg.t_end / cfg.t_start) ** (1.0 / max(cfg.iterations - 1, 1))
@@ -280,9 +287,9 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
         w_new = np.clip(w + rng.standard_normal(g) * cfg.width_step * scale, 0.0, gc.max_width)
         u = rng.random(g)
         ok = reachable(q_new, cfg)
-        at_new = table_lift(pos, nrm, q_new, w_new, cfg)
+        at_new, tips = table_lift(pos, nrm, q_new, w_new, cfg)
         f_new = timed("fitness", factors, pts, normals, index, q_new, w_new, fc, gc, centre,
-                      at_new)
+                      at_new, tips)
         hit_new = np.ones(g, dtype=bool)
         if ok.any():
             hit_new[ok] = timed("collision", _collides, scene, at_new[ok], q_new[ok],

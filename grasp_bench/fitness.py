@@ -126,12 +126,13 @@ def on_table(position: np.ndarray, quaternion: np.ndarray, width: np.ndarray,
 
 def factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, quaternion: np.ndarray,
             width: np.ndarray, cfg: FitnessConfig, gripper: GripperConfig,
-            centre: np.ndarray | None = None, position: np.ndarray | None = None
-            ) -> np.ndarray:
+            centre: np.ndarray | None = None, position: np.ndarray | None = None,
+            tips: np.ndarray | None = None) -> np.ndarray:
     """The five factors (g, 5) of g grasps on the points ``points[index]``, centred there or
     at ``position`` (g, 3) (a grasp lifted along its approach, annealing.table_lift), with
     rotations ``quaternion`` (g, 4) and openings ``width`` (g,); ``centre`` is factor 1 if
-    already known. One compiled pass over the cloud per grasp (kernels.grasp_factors)."""
+    already known, ``tips`` their on_table (annealing.table_lift has it). One compiled pass
+    over the cloud per grasp (kernels.grasp_factors)."""
     pts = np.ascontiguousarray(points, dtype=np.float64)
     nrm = np.ascontiguousarray(normals, dtype=np.float64)
     q = np.asarray(quaternion, dtype=np.float64)
@@ -144,7 +145,7 @@ def factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, quaterni
                        cfg.wall_height, cfg.wall_weight])
     out = np.zeros((len(w), 5))
     out[:, 0] = centre_factor(pts, idx) if centre is None else centre
-    table = np.ascontiguousarray(on_table(at, q, w, cfg, gripper))
+    table = np.ascontiguousarray(on_table(at, q, w, cfg, gripper) if tips is None else tips)
     between, out[:, 2], out[:, 3] = kernels.grasp_factors(pts, nrm, at, rot, w, table,
                                                           params).T
     out[:, 1] = np.minimum(between / cfg.full_between, 1.0)

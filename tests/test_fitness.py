@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasp_bench.fitness import FitnessConfig, combine, factors, factors_reference
+from grasp_bench.fitness import FitnessConfig, combine, factors, factors_reference, on_table
 from grasp_bench.gripper import GripperConfig
 from grasp_bench.transforms import random_quaternion
 
@@ -84,8 +84,9 @@ def test_fingertips_on_the_table_agree_with_reference(seed):
     index = rng.integers(0, len(pts), g)
     q = np.stack([_top_down(a) for a in rng.uniform(-0.6, 0.6, g)])
     w = rng.uniform(0.025, 0.06, g)
-    at = table_lift(pts[index], nrm[index], q, w, AnnealConfig())
+    at, tips = table_lift(pts[index], nrm[index], q, w, AnnealConfig())
     assert np.allclose(at[:, 2], G.pad_length / 2 + F.tip_clearance / 2)  # tips 0.75 mm up
+    assert tips.all() and (tips == on_table(at, q, w, F, G)).all()
     fast = factors(pts, nrm, index, q, w, F, G, position=at)
     for k in range(g):
         ref = factors_reference(pts, nrm, int(index[k]), q[k], float(w[k]), F, G, position=at[k])
@@ -101,7 +102,7 @@ def test_walls_under_a_flat_top_score_when_the_fingertips_rest_on_the_table():
     for angle in (0.0, np.radians(50)):
         q = _top_down(angle)[None]
         w = np.array([0.035])
-        at = table_lift(pts[[i]], nrm[[i]], q, w, AnnealConfig())
+        at, _ = table_lift(pts[[i]], nrm[[i]], q, w, AnnealConfig())
         scores.append(factors(pts, nrm, np.array([i]), q, w, F, G, position=at)[0, 3])
         # Centred on the point itself the fingertips are under the table: no walls assumed
         # (and the grasp collides with the table anyway).
