@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from grasp_bench.data.jobs import catalogue_at
 from grasp_bench.errors import GraspBenchError
 from grasp_bench.seeds import seed_for
 
@@ -23,18 +24,6 @@ if TYPE_CHECKING:
     from grasp_bench.data.runner import Runner
     from grasp_bench.scoring.evaluate import Evaluator, ScoreConfig
     from grasp_bench.world.catalogue import Catalogue
-
-_CATALOGUES: dict[str, Any] = {}
-
-
-def _catalogue(root: str) -> Any:
-    """The catalogue at ``root``, loaded once per worker process."""
-    if root not in _CATALOGUES:
-        from grasp_bench.world.catalogue import Catalogue
-
-        _CATALOGUES[root] = Catalogue.load(root)
-    return _CATALOGUES[root]
-
 
 def cloud_job(args: tuple[str, str, list[list[float]], str, np.random.SeedSequence, str]
               ) -> tuple[int, dict[str, Any]]:
@@ -49,7 +38,7 @@ def cloud_job(args: tuple[str, str, list[list[float]], str, np.random.SeedSequen
 
     root, name, pose_rows, grasps_json, seed, cfg_json = args
     cfg = json.loads(cfg_json)
-    cat = _catalogue(root)
+    cat = catalogue_at(root)
     pose = np.asarray(pose_rows, dtype=np.float64)
     grasps = json.loads(grasps_json)
     rng = np.random.default_rng(seed)

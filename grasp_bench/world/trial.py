@@ -59,17 +59,25 @@ class GraspTrialConfig:
     close_time: float = 0.8
     #: The lift: lift_height (m) in lift_time (s), speeding up and slowing down at
     #: lift_acceleration (m/s^2) and cruising between (more when lift_time is too short for
-    #: it). The acceleration, not the time, sets the load on the grasp, so a shorter lift is
-    #: no harsher: 0.45 s is about the shortest at 4 m/s^2 (2 sqrt(h / a) = 0.447 s; the
-    #: reference's 1 s cruises at 0.21 m/s).
+    #: it: 0.6 s needs 4 h / t^2 = 2.2 m/s^2, so this lift speeds up for its first half and
+    #: slows down for its second). What loosens a marginal grip is how long the load lasts,
+    #: not only its peak: the reference's 1 s lift speeds up at 4 m/s^2 for 53 ms and cruises
+    #: at 0.21 m/s; a 0.45 s lift at 4 m/s^2 speeds up for 0.22 s, and bowls and hammers
+    #: slid out of grips the reference held. Measured on the 400 grasps of
+    #: benchmarks/physics_speed.py's sample of small 0.2.0 against the reference's 79.0 %:
+    #: 0.45 s at 4 m/s^2 held 75.5 %, 0.75 s at 4 m/s^2 77.0 % (too slow, 18 trials/s),
+    #: 0.6 s at 2.2 m/s^2 77.25 % at 24 trials/s.
     lift_height: float = 0.20
-    lift_time: float = 0.45
-    lift_acceleration: float = 4.0
+    lift_time: float = 0.6
+    lift_acceleration: float = 2.0
     #: The hold (s), shaken: a circle of shake_radius (m) at shake_hz, and a twist of
     #: shake_twist (rad) about the vertical, faded in over shake_ramp (s) and out over the
     #: last shake_ramp. A fixed fade, so a shorter hold is no harsher (the fade adds
-    #: 2 ramp' omega r to the circle's acceleration). 0.45 s: 0.9 of a turn of the circle.
-    hold_time: float = 0.45
+    #: 2 ramp' omega r to the circle's acceleration). 0.3 s: 0.6 of a turn of the circle, of
+    #: which 0.05 s at full size. On the 400-grasp sample a 1 s, a 0.45 s, a 0.35 s and a
+    #: 0.3 s hold dropped the same grasps: what the shake shakes loose, it shakes loose in
+    #: its fade-in.
+    hold_time: float = 0.3
     shake_radius: float = 0.01
     shake_hz: float = 2.0
     shake_twist: float = 0.15
@@ -124,6 +132,10 @@ class GraspTrialConfig:
     #: contacts after the close, or an object touching neither finger for lost_time (s)
     #: during lift and hold (it is falling).
     early_stop: bool = True
+    #: With early_stop, end the hold where its fade-out begins (the shake only eases after
+    #: that). Measured on the 400 grasps of physics_speed.py's sample: every outcome the
+    #: same as with the whole hold, 12 % faster.
+    skip_fade_out: bool = True
     lost_time: float = 0.05
     #: Fingertip grasps: a grasp approaching downwards whose lowest box corner (at the grasp
     #: pose and width, as the labeller checks it) is at most tip_snap (m) above the table
@@ -156,7 +168,8 @@ class GraspTrialConfig:
 #: The slow trial the fast defaults were measured against: the whole approach simulated
 #: from the pre-grasp, the full 0.8 s close, a 1 s lift and a 1 s hold, no early stop, at
 #: 1 ms steps with 200 solver iterations (about 1 s of CPU a trial).
-REFERENCE_TRIAL = GraspTrialConfig(lift_time=1.0, hold_time=1.0, time_step=0.001,
+REFERENCE_TRIAL = GraspTrialConfig(lift_time=1.0, lift_acceleration=4.0, hold_time=1.0,
+                                   time_step=0.001,
                                    solver_iterations=200, lift_iterations=200,
                                    solver_residual=1e-7, skip_free_approach=False,
                                    settle_time=0.8, early_stop=False)
@@ -563,6 +576,7 @@ def grasp_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
     top = gz + cfg.lift_height
     n = round(cfg.hold_time / dt)
     fade = min(cfg.shake_ramp, n * dt / 2)
+    fade_out = round(fade / dt) if cfg.skip_fade_out else 0
     for i in range(1, n + 1):
         phase = 2 * math.pi * cfg.shake_hz * i * dt
         # Faded in and out: no jump in velocity (a jump's acceleration would be its size /
@@ -579,5 +593,7 @@ def grasp_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
             record("holding")
         if cfg.early_stop and i % every == 0 and dropped():
             break
+        if cfg.early_stop and i >= n - fade_out:
+            break  # the fade-out only eases the shake: what survived its peak stays held
     record("hold")
     return outcome()
