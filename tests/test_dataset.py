@@ -48,3 +48,47 @@ def test_augmentation_and_torch_loader(tiny_dataset):
     assert batch["points"].shape == (4, 1024, 3) and batch["class_id"].dtype == torch.int64
     with pytest.raises(GraspBenchError, match="unknown split"):
         GraspDataset(path, "val")
+
+
+def test_per_point_targets_rebuild_every_kept_grasp_and_the_oracle(tiny_dataset, tmp_path):
+    """A per-point model that predicts quaternion, width and offset at a point places every
+    kept label exactly, the fingertip grasps drawn back from their points included."""
+    import h5py
+
+    from grasp_bench.scoring.references import oracle_predictions
+    from grasp_bench.transforms import quat_to_matrix
+
+    path, _ = tiny_dataset
+    arrays, _ = read(path)
+    gr, cl = arrays["grasps"], arrays["clouds"]
+    assert (gr["approach_offset"] >= 0).all()
+    drawn = gr["kept"] & (gr["approach_offset"] > 1e-4)
+    assert drawn.any(), "the tiny set has fingertip grasps drawn back from their points"
+    ds = GraspDataset(path, "train", grasping_only=True, as_torch=False)
+    oracle = oracle_predictions(path, "train", tmp_path / "oracle.h5")
+    with h5py.File(oracle, "r") as f:
+        top = {int(c): (f["grasps/position"][i], f["grasps/quaternion"][i], f["grasps/width"][i])
+               for i, (c, rank) in enumerate(zip(f["grasps/cloud_index"][:], f["grasps/rank"][:],
+                                                 strict=True)) if rank == 0}
+    rebuilt_top = 0
+    for i in range(len(ds)):
+        item = ds[i]
+        r = int(item["index"])
+        world = item["points"].astype(np.float64) * float(cl["scale"][r]) + cl["centre"][r]
+        x = quat_to_matrix(item["quaternion"].astype(np.float64))[:, :, 0]
+        centre = world - item["offset"][:, None] * x
+        s, n = int(cl["grasp_offset"][r]), int(cl["grasp_count"][r])
+        rows = np.arange(s, s + n)
+        for p in np.flatnonzero(item["labelled"]):
+            at = rows[(gr["point_index"][rows] == p) & gr["kept"][rows]]
+            best = at[np.argmax(gr["fitness"][at])]
+            assert np.abs(centre[p] - gr["position"][best]).max() < 1e-5
+            assert np.allclose(item["quaternion"][p], gr["quaternion"][best])
+            assert item["width"][p] == gr["width"][best]
+        if item["labelled"].any():
+            p = int(np.argmax(np.where(item["labelled"], item["fitness"], -1.0)))
+            pos, q, w = top[r]
+            assert np.abs(centre[p] - pos).max() < 1e-5
+            assert np.allclose(item["quaternion"][p], q, atol=1e-6) and item["width"][p] == w
+            rebuilt_top += 1
+    assert rebuilt_top >= 4

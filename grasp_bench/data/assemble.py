@@ -59,7 +59,7 @@ def assemble(catalogue: Catalogue, work: Path, by_class: dict[str, list[str]],
             for r in phys.get((n, i), []):
                 trial = load_job(job_file(work, f"physics-{n}-{i:05d}", "grasp", r))
                 physics[r], robust[r] = trial["success"], trial["robust"]
-            count = add_grasps(gr, row, lab, physics, robust)
+            count = add_grasps(gr, row, lab, c["points"], physics, robust)
         vals["grasp_count"] = count
         for k, val in vals.items():
             cl[k].append(val)
@@ -77,13 +77,16 @@ def empty_columns() -> Columns:
 
 
 def add_grasps(grasps: dict[str, list[Any]], row: int, lab: dict[str, np.ndarray],
-               physics: np.ndarray, robust: np.ndarray, prefix: str = "") -> int:
+               points: np.ndarray, physics: np.ndarray, robust: np.ndarray,
+               prefix: str = "") -> int:
     """Append the grasps of one labelled cloud (a label job's arrays, keys ``prefix`` +
     index, position, quaternion, width, factors, fitness, colliding, kept) as rows of cloud
-    ``row``, with their physics outcomes (nominal, and the robust fraction held; -1 not
-    simulated); returns how many."""
+    ``row``, whose ``points`` they were annealed on, with their physics outcomes (nominal,
+    and the robust fraction held; -1 not simulated); returns how many."""
     n = len(lab[prefix + "fitness"])
     grasps["cloud_index"].extend([row] * n)
+    grasps["approach_offset"].extend(approach_offsets(
+        points, lab[prefix + "index"], lab[prefix + "position"], lab[prefix + "quaternion"]))
     for field, key in (("point_index", "index"), ("position", "position"),
                        ("quaternion", "quaternion"), ("width", "width"),
                        ("fitness", "fitness"), ("terms", "factors"), ("kept", "kept")):
@@ -92,6 +95,22 @@ def add_grasps(grasps: dict[str, list[Any]], row: int, lab: dict[str, np.ndarray
     grasps["physics"].extend(physics)
     grasps["physics_robust"].extend(robust)
     return n
+
+
+def approach_offsets(points: np.ndarray, index: np.ndarray, position: np.ndarray,
+                     quaternion: np.ndarray) -> np.ndarray:
+    """How far each grasp centre is drawn back from its point along its approach (the grasp
+    frame's x axis): (point - position) . x, in float64 from the stored float32 values, so
+    that a per-point model can place every label (annealing.table_lift draws the centre
+    back along x and nothing else)."""
+    from grasp_bench.transforms import quat_to_matrix
+
+    if len(index) == 0:
+        return np.zeros(0, np.float32)
+    pts = np.asarray(points, np.float32).astype(np.float64)[np.asarray(index, np.int64)]
+    pos = np.asarray(position, np.float32).astype(np.float64)
+    x = quat_to_matrix(np.asarray(quaternion, np.float32).astype(np.float64))[:, :, 0]
+    return np.einsum("ij,ij->i", pts - pos, x).astype(np.float32)
 
 
 def to_arrays(cols: Columns) -> dict[str, dict[str, np.ndarray]]:

@@ -3,8 +3,11 @@
 Each item is one cloud: the normalised 1024 points (x, y centred, z kept, divided by the
 recorded scale), its class id, and for clouds of the grasping set the per-point grasp targets
 of the thesis: for every point a grasp was annealed on, its fitness, and where that grasp was
-kept, its quaternion and width (the best grasp wins where several share a point), with masks. Each
-DataLoader worker opens its own read-only HDF5 handle.
+kept, its quaternion, width and approach offset (the best grasp wins where several share a
+point), with masks. The offset is in metres, not normalised: the grasp centre is the point
+drawn back by it along the grasp's x axis (non-zero for fingertip-on-table grasps only), so
+the three per-point targets place every kept grasp exactly. Each DataLoader worker opens its
+own read-only HDF5 handle.
 
 The thesis' augmentation (``augment=True``): a random rotation about the vertical axis and
 Gaussian jitter of sigma 0.005 clipped to +-0.005 after normalisation (its §4.4).
@@ -29,9 +32,10 @@ class GraspDataset:
     ``split`` is train, test or novel; ``grasping_only`` keeps the labelled clouds only.
     Items are dicts of numpy arrays (or torch tensors with ``as_torch=True``):
     ``points`` (1024, 3) float32 normalised, ``class_id`` int64, ``quaternion`` (1024, 4),
-    ``width`` (1024,), ``fitness`` (1024,) (of the best grasp annealed on each point),
-    ``annealed`` (1024,) bool (a grasp was annealed there), ``labelled`` (1024,) bool (a kept
-    grasp: quaternion and width are its), ``index`` the cloud row.
+    ``width`` (1024,), ``offset`` (1024,) (m: the grasp centre is the world point minus
+    offset times the grasp's x axis), ``fitness`` (1024,) (of the best grasp annealed on each
+    point), ``annealed`` (1024,) bool (a grasp was annealed there), ``labelled`` (1024,) bool
+    (a kept grasp: quaternion, width and offset are its), ``index`` the cloud row.
     """
 
     def __init__(self, path: str | Path, split: str = "train", *, grasping_only: bool = False,
@@ -79,6 +83,7 @@ class GraspDataset:
         quat = np.zeros((len(x), 4), np.float32)
         quat[:, 0] = 1.0
         width = np.zeros(len(x), np.float32)
+        offset = np.zeros(len(x), np.float32)
         fitness = np.zeros(len(x), np.float32)
         labelled = np.zeros(len(x), bool)
         annealed = np.zeros(len(x), bool)
@@ -86,13 +91,15 @@ class GraspDataset:
         if n:
             s = int(f["clouds/grasp_offset"][r])
             g = {k: f[f"grasps/{k}"][s:s + n] for k in ("point_index", "quaternion", "width",
-                                                        "fitness", "kept")}
+                                                        "approach_offset", "fitness",
+                                                        "kept")}
             order = np.argsort(g["fitness"], kind="stable")  # the best last: it wins
             for k in order:
                 p = int(g["point_index"][k])
                 fitness[p], annealed[p] = g["fitness"][k], True
                 if g["kept"][k]:
                     quat[p], width[p], labelled[p] = g["quaternion"][k], g["width"][k], True
+                    offset[p] = g["approach_offset"][k]
         if self.augment:
             a = self.rng.uniform(0, 2 * np.pi)
             c, s_ = np.cos(a), np.sin(a)
@@ -102,7 +109,7 @@ class GraspDataset:
             qz = np.array([np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)])
             quat = canonical(quat_multiply(qz, quat)).astype(np.float32)
         item = {"points": x.astype(np.float32), "class_id": np.int64(f["clouds/class_id"][r]),
-                "quaternion": quat, "width": width, "fitness": fitness, "labelled": labelled,
+                "quaternion": quat, "width": width, "offset": offset, "fitness": fitness, "labelled": labelled,
                 "annealed": annealed, "index": np.int64(r)}
         if self.as_torch:
             import torch

@@ -187,8 +187,8 @@ def generate_real(folder: str | Path, out_dir: str | Path, *, runner: Runner | N
             cl[k].append(v)
         if n:
             # Physics -1, not simulated: there is no true object.
-            add_grasps(gr, row, r, np.full(n, -1, np.int8), np.full(n, -1.0, np.float32),
-                       prefix="g_")
+            add_grasps(gr, row, r, r["points"], np.full(n, -1, np.int8),
+                       np.full(n, -1.0, np.float32), prefix="g_")
     arrays = to_arrays(cols)
     write(out, arrays, dataset_attrs(real.name, real.version, config_json, real.master_seed,
                                      "cloud"))

@@ -16,7 +16,7 @@ import numpy as np
 from grasp_bench.errors import SchemaError
 
 FORMAT = "grasp_bench-dataset"
-SCHEMA_VERSION = "1.1.0"
+SCHEMA_VERSION = "1.2.0"
 
 
 @dataclass(frozen=True)
@@ -78,6 +78,9 @@ GROUPS: dict[str, tuple[Field, ...]] = {
         _f("point_index", "int16", (), "the cloud point the grasp was annealed on (0..1023)"),
         _f("position", "float32", (3,), "grasp frame origin (gap centre), world frame: the "
            "point, or drawn back along the approach with the fingertips on the table"),
+        _f("approach_offset", "float32", (), "how far (m) position is drawn back from the "
+           "point along the approach: position = point - approach_offset * x axis of "
+           "quaternion; 0 for most grasps, the lift of a fingertip-on-table grasp"),
         _f("quaternion", "float32", (4,), "grasp rotation (w, x, y, z), w >= 0"),
         _f("width", "float32", (), "opening, metres"),
         _f("fitness", "float32", (), "weighted fitness in [0, 1]; 0 when colliding"),
