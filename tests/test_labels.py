@@ -47,3 +47,16 @@ def test_labels_show_and_report_cli(tmp_path):
     assert (out / "calibration.png").stat().st_size > 1000
     bad = runner.invoke(main, ["labels", "show", "no_such_object", "--out", str(png)])
     assert bad.exit_code == 2 and "no object" in bad.output
+
+
+def test_an_object_wider_than_the_stroke_is_named_as_such():
+    import trimesh
+
+    from grasp_bench.labelling.labels import why_ungraspable
+
+    plate = trimesh.creation.box((0.30, 0.20, 0.02))
+    plate.apply_transform(trimesh.transformations.rotation_matrix(0.4, [0, 0, 1]))
+    assert why_ungraspable(plate.vertices, 0.14).startswith(
+        "wider than the 0.14 m stroke across every horizontal closing direction (narrowest 0.20")
+    stick = trimesh.creation.box((0.30, 0.03, 0.02))
+    assert "0.030 m fits the 0.14 m stroke (20 mm high)" in why_ungraspable(stick.vertices, 0.14)

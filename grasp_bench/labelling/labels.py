@@ -46,6 +46,27 @@ class Trial:
     lift: float
 
 
+def why_ungraspable(vertices: np.ndarray, stroke: float) -> str:
+    """The geometry that limits a parallel-jaw grasp of an object lying on the table: its
+    narrowest horizontal width (over closing directions 1 degree apart; a closing axis
+    with a finger under the object is blocked by the table) against the gripper's stroke,
+    and its height. Said for each cloud that gets no kept grasp, so that an object no
+    two-finger gripper can close on is named as such rather than counted as a labeller
+    failure."""
+    v = np.asarray(vertices, dtype=np.float64)
+    a = np.radians(np.arange(180.0))
+    proj = v[:, :2] @ np.stack([np.cos(a), np.sin(a)])
+    widths = proj.max(axis=0) - proj.min(axis=0)
+    narrow, height = float(widths.min()), float(v[:, 2].max() - v[:, 2].min())
+    if narrow > stroke:
+        return (f"wider than the {stroke:.2f} m stroke across every horizontal closing "
+                f"direction (narrowest {narrow:.3f} m) and {height * 1000:.0f} mm high: "
+                "only a pinch of an edge or rim could hold it")
+    return (f"narrowest horizontal width {narrow:.3f} m fits the {stroke:.2f} m stroke "
+            f"({height * 1000:.0f} mm high): graspable in principle, the labeller found "
+            "no grasp above the threshold")
+
+
 def _object_trials(args: tuple[Any, ...]) -> tuple[list[Trial], dict[str, Any]]:
     """Label one capture of one object and execute a sample of its grasps (one worker)."""
     from grasp_bench.world.catalogue import Catalogue
@@ -72,8 +93,11 @@ def _object_trials(args: tuple[Any, ...]) -> tuple[list[Trial], dict[str, Any]]:
                                      labels.width[kept], anneal_cfg.gripper)
     recheck = (collide_reference(v, f, centres, rot, half).any(axis=1) if len(kept)
                else np.zeros(0, dtype=bool))
+    reason = labels.reason
+    if reason is not None and not labels.kept.any():
+        reason = f"{reason}; {why_ungraspable(true_mesh[0], anneal_cfg.gripper.max_width)}"
     info.update(grasps=len(labels.fitness), colliding=int(labels.colliding.sum()),
-                kept=int(labels.kept.sum()), reason=labels.reason,
+                kept=int(labels.kept.sum()), reason=reason,
                 kept_colliding_recheck=int(np.sum(recheck)))
     free = np.flatnonzero(~labels.colliding)
     order = free[np.argsort(-labels.fitness[free], kind="stable")]
