@@ -81,12 +81,13 @@ def test_per_point_targets_rebuild_every_kept_grasp_and_the_oracle(tiny_dataset,
         rows = np.arange(s, s + n)
         for p in np.flatnonzero(item["labelled"]):
             at = rows[(gr["point_index"][rows] == p) & gr["kept"][rows]]
-            best = at[np.argmax(gr["fitness"][at])]
+            best = at[np.argmin(gr["rank"][at])]
             assert np.abs(centre[p] - gr["position"][best]).max() < 1e-5
             assert np.allclose(item["quaternion"][p], gr["quaternion"][best])
             assert item["width"][p] == gr["width"][best]
-        if item["labelled"].any():
-            p = int(np.argmax(np.where(item["labelled"], item["fitness"], -1.0)))
+        best = rows[np.argmin(gr["rank"][rows])]
+        if gr["kept"][best]:  # the cloud's best label: rank 0, at its point
+            p = int(gr["point_index"][best])
             pos, q, w = top[r]
             assert np.abs(centre[p] - pos).max() < 1e-5
             assert np.allclose(item["quaternion"][p], q, atol=1e-6) and item["width"][p] == w

@@ -60,7 +60,7 @@ def test_kill_minus_nine_then_resume_gives_the_same_bytes(tiny, tmp_path):
     env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
     proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
-    jobs = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.3.0.work") / "jobs"
+    jobs = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.4.0.work") / "jobs"
     deadline = time.time() + 120
     while time.time() < deadline and (not jobs.exists() or len(list(jobs.glob("*.npz"))) < 6):
         time.sleep(0.05)
@@ -155,3 +155,33 @@ def test_unwritable_output_is_a_one_line_error(tmp_path):
     r = CliRunner().invoke(main, ["generate", "--preset", "tiny", "--out", str(blocker / "d")])
     assert r.exit_code == 2
     assert r.output.startswith("error: cannot write under") and r.output.count("\n") == 1
+
+
+def test_physics_picks_each_clouds_best_label(tiny):
+    """Ranks are a permutation per cloud; a verified grasp that held outranks every
+    unverified one and every verified one that dropped; the verification tried kept grasps
+    in fitness order and stopped at the first that held every time."""
+    from grasp_bench.data.assemble import label_order
+
+    path, _ = tiny
+    arrays, _ = read(path)
+    gr, cl = arrays["grasps"], arrays["clouds"]
+    verified_best = 0
+    for r in np.flatnonzero(cl["grasping"]):
+        s, n = int(cl["grasp_offset"][r]), int(cl["grasp_count"][r])
+        rank, rob = gr["rank"][s:s + n], gr["physics_robust"][s:s + n]
+        fit, kept = gr["fitness"][s:s + n], gr["kept"][s:s + n]
+        assert sorted(rank.tolist()) == list(range(n))
+        tried = np.flatnonzero(rob >= 0)
+        if not kept.any():
+            continue
+        assert len(tried) >= 1 and kept[tried].all()  # only kept grasps are executed
+        best = int(np.argmin(rank))
+        if (rob > 0).any():
+            assert rob[best] == rob.max() and rob[best] > 0
+            verified_best += 1
+        later = rank > rank[best]
+        assert not ((rob[later] > rob[best]) & (rob[best] > 0)).any()
+    assert verified_best >= 3
+    order = label_order(np.array([0.9, 0.8, 0.7, 0.6, 0.5]), np.array([0.0, -1, 0.4, 1.0, -1]))
+    assert order.tolist() == [3, 2, 1, 4, 0]

@@ -20,7 +20,9 @@ if TYPE_CHECKING:
 
 def assemble(catalogue: Catalogue, work: Path, by_class: dict[str, list[str]],
               chosen: dict[tuple[str, int], dict[str, Any]],
-              phys: dict[tuple[str, int], list[int]]) -> dict[str, dict[str, np.ndarray]]:
+              phys: dict[tuple[str, int], list[int]],
+              verified: dict[tuple[str, int], dict[int, tuple[int, float]]] | None = None
+              ) -> dict[str, dict[str, np.ndarray]]:
     names = [n for c in CLASSES for n in by_class.get(c, [])]
     obj_id = {n: k for k, n in enumerate(names)}
     cols = empty_columns()
@@ -56,9 +58,13 @@ def assemble(catalogue: Catalogue, work: Path, by_class: dict[str, list[str]],
             lab = load_job(job_file(work, "label", n, i))
             physics = lab["physics"].copy()
             robust = np.full(len(physics), -1.0, dtype=np.float32)
+            done = (verified or {}).get((n, i), {})
+            for r, (success, fraction) in done.items():
+                physics[r], robust[r] = success, fraction
             for r in phys.get((n, i), []):
-                trial = load_job(job_file(work, f"physics-{n}-{i:05d}", "grasp", r))
-                physics[r], robust[r] = trial["success"], trial["robust"]
+                if r not in done:
+                    trial = load_job(job_file(work, f"physics-{n}-{i:05d}", "grasp", r))
+                    physics[r], robust[r] = trial["success"], trial["robust"]
             count = add_grasps(gr, row, lab, c["points"], physics, robust)
         vals["grasp_count"] = count
         for k, val in vals.items():
@@ -94,7 +100,22 @@ def add_grasps(grasps: dict[str, list[Any]], row: int, lab: dict[str, np.ndarray
     grasps["collision_free"].extend(~lab[prefix + "colliding"])
     grasps["physics"].extend(physics)
     grasps["physics_robust"].extend(robust)
+    rank = np.empty(n, np.int16)
+    rank[label_order(np.asarray(lab[prefix + "fitness"]), np.asarray(robust))] = np.arange(n)
+    grasps["rank"].extend(rank)
     return n
+
+
+def label_order(fitness: np.ndarray, robust: np.ndarray) -> np.ndarray:
+    """A cloud's grasps best first: those verified in physics that held at least once, by
+    robust success then fitness; then the unverified (robust -1), by fitness; then those
+    verified that never held. Ties keep row order. The verification tries grasps in fitness
+    order, so an unverified grasp is one that a better-ranked grasp made unnecessary."""
+    fitness, robust = np.asarray(fitness, np.float64), np.asarray(robust, np.float64)
+    tier = np.where(robust > 0, 0, np.where(robust < 0, 1, 2))
+    held = np.where(robust > 0, robust, 0.0)
+    out: np.ndarray = np.lexsort((np.arange(len(fitness)), -fitness, -held, tier))
+    return out
 
 
 def approach_offsets(points: np.ndarray, index: np.ndarray, position: np.ndarray,

@@ -92,8 +92,9 @@ class GraspDataset:
             s = int(f["clouds/grasp_offset"][r])
             g = {k: f[f"grasps/{k}"][s:s + n] for k in ("point_index", "quaternion", "width",
                                                         "approach_offset", "fitness",
-                                                        "kept")}
-            order = np.argsort(g["fitness"], kind="stable")  # the best last: it wins
+                                                        "kept", "rank")}
+            # The best (rank 0: physics' pick, data/assemble.label_order) last: it wins.
+            order = np.argsort(-g["rank"].astype(np.int64), kind="stable")
             for k in order:
                 p = int(g["point_index"][k])
                 fitness[p], annealed[p] = g["fitness"][k], True

@@ -25,7 +25,15 @@ import numpy as np
 
 from grasp_bench.classes import CLASSES
 from grasp_bench.data.assemble import assemble, dataset_attrs
-from grasp_bench.data.jobs import capture_job, job_file, job_id, label_job, load_job, physics_job
+from grasp_bench.data.jobs import (
+    capture_job,
+    job_file,
+    job_id,
+    label_job,
+    load_job,
+    physics_job,
+    verify_job,
+)
 from grasp_bench.data.recipe import GenerateConfig, output_path, resolve
 from grasp_bench.data.runner import Runner
 from grasp_bench.data.summary import summarise
@@ -132,17 +140,23 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
     stages["captures"] = time.perf_counter() - t_stage
     t_stage = time.perf_counter()
 
-    # Labels, then physics, for the grasping set.
+    # Labels, the verification of each cloud's best, then the physics sample.
     grasping = [key for key, row in chosen.items() if row["grasping"]]
     runner.map(label_job, [(*base, job_id(n, i)) for n, i in grasping], "labels")
     stages["labels"] = time.perf_counter() - t_stage
     t_stage = time.perf_counter()
+    if cfg.verify_candidates:
+        runner.map(verify_job, [(*base, job_id(n, i)) for n, i in grasping], "verify")
+    stages["verify"] = time.perf_counter() - t_stage
+    t_stage = time.perf_counter()
     phys = physics_rows(work, grasping, chosen, cfg)
+    # A row the verification executed has its outcome (the same seed): not run again.
+    verified = verified_rows(work, grasping) if cfg.verify_candidates else {}
     runner.map(physics_job, [(*base, job_id(n, i, [r])) for (n, i), rows in phys.items()
-                             for r in rows], "physics")
+                             for r in rows if r not in verified.get((n, i), {})], "physics")
     stages["physics"] = time.perf_counter() - t_stage
     t_stage = time.perf_counter()
-    arrays = assemble(catalogue, work, by_class, chosen, phys)
+    arrays = assemble(catalogue, work, by_class, chosen, phys, verified)
     from grasp_bench.data.h5io import write
 
     write(out, arrays, dataset_attrs(cfg.name, cfg.version, config_json, cfg.master_seed,
@@ -184,6 +198,17 @@ def _choose(by_class: dict[str, list[str]], rounds: dict[str, int],
             want[split[key]] -= take
             chosen[key] = {"class": c, "split": split[key], "grasping": take}
     return chosen
+
+
+def verified_rows(work: Path, grasping: Sequence[tuple[str, int]]
+                  ) -> dict[tuple[str, int], dict[int, tuple[int, float]]]:
+    """Each labelled cloud's verified rows: row -> (nominal success, robust fraction)."""
+    out: dict[tuple[str, int], dict[int, tuple[int, float]]] = {}
+    for key in grasping:
+        z = load_job(job_file(work, "verify", *key))
+        out[key] = {int(r): (int(s), float(f))
+                    for r, s, f in zip(z["rows"], z["success"], z["robust"], strict=True)}
+    return out
 
 
 def physics_rows(work: Path, grasping: Sequence[tuple[str, int]],

@@ -1,5 +1,6 @@
 """The jobs of a generation, keyed by identity: a capture job per (object, capture index),
-a label job per cloud of the grasping set and a physics job per checked grasp. Each writes
+a label job and a verify job per cloud of the grasping set and a physics job per checked
+grasp. Each writes
 its result into the work folder (``NAME.work/jobs/``) as it finishes, so that a run stopped
 and started again does only what is missing."""
 
@@ -115,6 +116,48 @@ def physics_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
     save_job(out, {"success": np.int8(nominal.success), "lift": np.float32(nominal.lift),
                    "robust": np.float32(r.fraction)})
     return name, index, int(nominal.success)
+
+
+def verify_candidates(lab: dict[str, np.ndarray], n: int) -> np.ndarray:
+    """The rows a cloud's verification tries, in order: its kept grasps by fitness, at most
+    ``n`` (only kept grasps, so that the best label is always one of the per-point targets
+    of data/dataset.py)."""
+    order = np.argsort(-lab["fitness"], kind="stable")
+    out: np.ndarray = order[lab["kept"][order]][:n].astype(np.int64)
+    return out
+
+
+def verify_job(args: tuple[str, str, str, str]) -> tuple[str, int, float]:
+    """Physics picks a labelled cloud's best grasp: its candidates (verify_candidates) are
+    executed robust_k times each, seeded as physics_job seeds the same row (so the two agree
+    on a grasp both execute), until one holds in every execution; returns (name, index, the
+    best robust success found)."""
+    from grasp_bench.world.robust import RobustConfig, robust_trial
+
+    cat_dir, work, res, name, index, out = job_args(args, "verify")
+    if out.exists():
+        z = load_job(out)
+        return name, index, float(z["robust"].max()) if len(z["robust"]) else 0.0
+    cat = catalogue_at(cat_dir)
+    c = load_job(job_file(work, "capture", name, index))
+    lab = load_job(job_file(work, "label", name, index))
+    g = res.cfg
+    robust = RobustConfig(k=g.robust_k, position_error=g.robust_position_error,
+                          rotation_error=float(np.deg2rad(g.robust_rotation_error_deg)))
+    rows, success, fraction = [], [], []
+    for row in verify_candidates(lab, g.verify_candidates):
+        rng = np.random.default_rng(seed_for(g.master_seed, name, index, "physics", int(row)))
+        r = robust_trial(cat, name, c["object_pose"], lab["position"][row],
+                         lab["quaternion"][row], float(lab["width"][row]), rng, robust=robust,
+                         gripper=res.label.gripper)
+        rows.append(int(row))
+        success.append(int(r.trials[0].success))
+        fraction.append(r.fraction)
+        if r.fraction >= 1.0:
+            break
+    save_job(out, {"rows": np.asarray(rows, np.int64), "success": np.asarray(success, np.int8),
+                   "robust": np.asarray(fraction, np.float32)})
+    return name, index, max(fraction, default=0.0)
 
 
 _CATALOGUES: dict[str, Catalogue] = {}

@@ -48,6 +48,12 @@ class GenerateConfig:
     #: per axis and robust_rotation_error_deg about a random axis (``physics_robust``: the
     #: fraction held). The seed is keyed by the grasp's identity (object, capture, row).
     robust_k: int = 5
+    #: Physics picks each labelled cloud's best grasp: up to verify_candidates grasps a cloud
+    #: are executed robust_k times each (as above), its kept grasps in fitness order,
+    #: stopping at the first that holds in every execution;
+    #: the cloud's grasps are then ranked by verified robust success, then fitness
+    #: (``grasps/rank``; data/assemble.label_order). 0: no verification, rank by fitness.
+    verify_candidates: int = 0
     robust_position_error: float = 0.002
     robust_rotation_error_deg: float = 2.0
     #: Capture and labeller presets (names or TOML paths); their full settings are recorded.
@@ -71,6 +77,8 @@ class GenerateConfig:
         require(self.robust_k >= 1 and self.robust_position_error >= 0
                 and self.robust_rotation_error_deg >= 0,
                 "robust_k must be >= 1 and the execution errors >= 0")
+        require(0 <= self.verify_candidates <= 64,
+                "verify_candidates must be between 0 and 64 (grasps verified a cloud)")
         require(self.objects_per_class >= 0 and self.physics_per_class >= 0
                 and self.max_extra_rounds >= 0 and self.n_grasps >= 0 and self.iterations >= 0,
                 "counts must be >= 0")

@@ -90,6 +90,10 @@ GROUPS: dict[str, tuple[Field, ...]] = {
         _f("kept", "bool", (), "fitness at or above the threshold"),
         _f("physics", "int8", (), "-1 not simulated, 0 failed, 1 held in the grasp trial at "
            "its pose (docs/PHYSICS_TRIAL.md)"),
+        _f("rank", "int16", (), "the grasp's place in its cloud's order, 0 its best label: "
+           "grasps verified in physics that held, by robust success then fitness; then the "
+           "unverified, by fitness; then the verified that dropped (data/assemble.py "
+           "label_order)"),
         _f("physics_robust", "float32", (), "-1 not simulated, else the fraction of robust_k "
            "executions that held: at its pose and under seeded execution errors (the "
            "generate config's robust_* settings)"),

@@ -38,6 +38,12 @@ def summarise(arrays: dict[str, dict[str, np.ndarray]],
         "physics_success": round(float((gr["physics"] == 1).sum()
                                        / max((gr["physics"] >= 0).sum(), 1)), 4),
     }
+    if "rank" in gr and cl["grasping"].any():
+        best = gr["rank"] == 0
+        # Of the labelled clouds, how many have a best label that physics verified: held in
+        # every robust execution, or at least once.
+        out["best_verified_all"] = int((best & (gr["physics_robust"] >= 1.0)).sum())
+        out["best_verified_some"] = int((best & (gr["physics_robust"] > 0)).sum())
     if usable is not None:
         out["captures_rendered"] = len(usable)
         out["captures_discarded"] = int(sum(not v for v in usable.values()))

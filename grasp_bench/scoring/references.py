@@ -1,7 +1,8 @@
 """Reference predictions, made by shipped commands (``grasp-bench reference NAME``) and scored
 like any model's: a number means something only beside them.
 
-- ``oracle``: the dataset's own labels submitted as predictions (the ceiling the labels set).
+- ``oracle``: the dataset's own labels submitted as predictions (the ceiling the labels set),
+  ranked as the dataset ranks them (``grasps/rank``: physics' verified pick first).
 - ``heuristic``: a rule with no learning. Straight down onto the middle of the cloud, closing
   across its narrow horizontal axis, as deep as the palm allows over the object's top with
   the fingertips clear of the table, opened 2 cm wider than the cloud across the fingers.
@@ -111,8 +112,8 @@ def _oracle_cloud(points: np.ndarray, rng: np.random.Generator, ctx: dict[str, A
     quat = np.tile([1.0, 0.0, 0.0, 0.0], (n, 1))
     width = np.zeros(n)
     fit = np.zeros(n)
-    order = s + np.argsort(gr["fitness"][s:s + c], kind="stable")
-    for g in order:  # the best last, so a point shared by two grasps shows the better
+    order = s + np.argsort(-gr["rank"][s:s + c].astype(np.int64), kind="stable")
+    for g in order:  # the best (rank 0) last, so a point shared by two grasps shows the better
         p = int(gr["point_index"][g])
         fit[p] = gr["fitness"][g]
         if gr["kept"][g]:
