@@ -176,6 +176,8 @@ def test_physics_picks_each_clouds_best_label(tiny):
         if not kept.any():
             continue
         assert len(tried) >= 1 and kept[tried].all()  # only kept grasps are executed
+        by_fitness = np.flatnonzero(kept)[np.argsort(-fit[kept], kind="stable")]
+        assert sorted(tried.tolist()) == sorted(by_fitness[:len(tried)].tolist())
         best = int(np.argmin(rank))
         if (rob > 0).any():
             assert rob[best] == rob.max() and rob[best] > 0

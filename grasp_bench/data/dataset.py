@@ -110,8 +110,8 @@ class GraspDataset:
             qz = np.array([np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)])
             quat = canonical(quat_multiply(qz, quat)).astype(np.float32)
         item = {"points": x.astype(np.float32), "class_id": np.int64(f["clouds/class_id"][r]),
-                "quaternion": quat, "width": width, "offset": offset, "fitness": fitness, "labelled": labelled,
-                "annealed": annealed, "index": np.int64(r)}
+                "quaternion": quat, "width": width, "offset": offset, "fitness": fitness,
+                "labelled": labelled, "annealed": annealed, "index": np.int64(r)}
         if self.as_torch:
             import torch
 
