@@ -56,8 +56,8 @@ def test_oracle_on_the_labelled_test_clouds(tiny_dataset, tmp_path):
 
 
 def test_physics_of_oracle_top_grasps_equals_the_labels_own(tiny_dataset, tmp_path, catalogue):
-    """The scorer executes the dataset's best kept grasps with the labeller's code: where the
-    dataset recorded a physics trial of that grasp, the outcome is the same."""
+    """The scorer executes the dataset's best labels (rank 0) with the labeller's code: where
+    the dataset recorded a physics trial of that grasp, the outcome is the same."""
     path, _ = tiny_dataset
     arrays, _ = read(path)
     cl, gr = arrays["clouds"], arrays["grasps"]
@@ -68,7 +68,7 @@ def test_physics_of_oracle_top_grasps_equals_the_labels_own(tiny_dataset, tmp_pa
     for g in np.flatnonzero(gr["physics"] >= 0):
         c = int(gr["cloud_index"][g])
         s, n = int(cl["grasp_offset"][c]), int(cl["grasp_count"][c])
-        if cl["split"][c] == b"train" and g == s + int(np.argmax(gr["fitness"][s:s + n])):
+        if cl["split"][c] == b"train" and g == s + int(np.argmin(gr["rank"][s:s + n])):
             labelled[c] = bool(gr["physics"][g])
     assert len(labelled) >= 4  # one trial per class where its train cloud kept a grasp
     scored = {t["cloud_index"]: t["physics"] for t in r["per_cloud"]}
