@@ -20,6 +20,7 @@ from grasp_bench.seeds import seed_for
 
 if TYPE_CHECKING:
     from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.world.robust import RobustTrial
 
 
 def job_file(work: Path, kind: str, name: str, index: int) -> Path:
@@ -91,27 +92,36 @@ def label_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
     return name, index, int(lab.kept.sum())
 
 
+def execute_row(cat: Catalogue, res: Resolved, name: str, index: int,
+                capture: dict[str, np.ndarray], lab: dict[str, np.ndarray], row: int
+                ) -> RobustTrial:
+    """Grasp ``row`` of a labelled cloud executed robust_k times under the config's execution
+    error (world/robust.py), seeded by the grasp's identity (master seed, object, capture,
+    row): the physics sample and the verification run the same executions of a row."""
+    from grasp_bench.world.robust import RobustConfig, robust_trial
+
+    g = res.cfg
+    robust = RobustConfig(k=g.robust_k, position_error=g.robust_position_error,
+                          rotation_error=float(np.deg2rad(g.robust_rotation_error_deg)))
+    rng = np.random.default_rng(seed_for(g.master_seed, name, index, "physics", row))
+    return robust_trial(cat, name, capture["object_pose"], lab["position"][row],
+                        lab["quaternion"][row], float(lab["width"][row]), rng, robust=robust,
+                        gripper=res.label.gripper)
+
+
 def physics_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
     """Execute one kept grasp (row ``r`` of a labelled cloud) in physics, robust_k times (at
     its pose, then under seeded execution errors); returns (name, index, nominal success).
     One job a grasp, so that the trials spread evenly over the workers."""
-    from grasp_bench.world.robust import RobustConfig, robust_trial
-
     cat_dir, work_dir, config_json, index_name = args[0], args[1], args[2], args[3]
     name, index, (row,) = split_id(index_name, with_rows=True)
     res = resolved_from_json(config_json)
     out = job_file(Path(work_dir), f"physics-{name}-{index:05d}", "grasp", row)
     if out.exists():
         return name, index, int(load_job(out)["success"])
-    cat = catalogue_at(cat_dir)
     c = load_job(job_file(Path(work_dir), "capture", name, index))
     lab = load_job(job_file(Path(work_dir), "label", name, index))
-    g = res.cfg
-    robust = RobustConfig(k=g.robust_k, position_error=g.robust_position_error,
-                          rotation_error=float(np.deg2rad(g.robust_rotation_error_deg)))
-    rng = np.random.default_rng(seed_for(g.master_seed, name, index, "physics", row))
-    r = robust_trial(cat, name, c["object_pose"], lab["position"][row], lab["quaternion"][row],
-                     float(lab["width"][row]), rng, robust=robust, gripper=res.label.gripper)
+    r = execute_row(catalogue_at(cat_dir), res, name, index, c, lab, row)
     nominal = r.trials[0]
     save_job(out, {"success": np.int8(nominal.success), "lift": np.float32(nominal.lift),
                    "robust": np.float32(r.fraction)})
@@ -132,8 +142,6 @@ def verify_job(args: tuple[str, str, str, str]) -> tuple[str, int, float]:
     executed robust_k times each, seeded as physics_job seeds the same row (so the two agree
     on a grasp both execute), until one holds in every execution; returns (name, index, the
     best robust success found)."""
-    from grasp_bench.world.robust import RobustConfig, robust_trial
-
     cat_dir, work, res, name, index, out = job_args(args, "verify")
     if out.exists():
         z = load_job(out)
@@ -141,15 +149,9 @@ def verify_job(args: tuple[str, str, str, str]) -> tuple[str, int, float]:
     cat = catalogue_at(cat_dir)
     c = load_job(job_file(work, "capture", name, index))
     lab = load_job(job_file(work, "label", name, index))
-    g = res.cfg
-    robust = RobustConfig(k=g.robust_k, position_error=g.robust_position_error,
-                          rotation_error=float(np.deg2rad(g.robust_rotation_error_deg)))
     rows, success, fraction = [], [], []
-    for row in verify_candidates(lab, g.verify_candidates):
-        rng = np.random.default_rng(seed_for(g.master_seed, name, index, "physics", int(row)))
-        r = robust_trial(cat, name, c["object_pose"], lab["position"][row],
-                         lab["quaternion"][row], float(lab["width"][row]), rng, robust=robust,
-                         gripper=res.label.gripper)
+    for row in verify_candidates(lab, res.cfg.verify_candidates):
+        r = execute_row(cat, res, name, index, c, lab, int(row))
         rows.append(int(row))
         success.append(int(r.trials[0].success))
         fraction.append(r.fraction)
