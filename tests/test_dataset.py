@@ -61,7 +61,10 @@ def test_per_point_targets_rebuild_every_kept_grasp_and_the_oracle(tiny_dataset,
     path, _ = tiny_dataset
     arrays, _ = read(path)
     gr, cl = arrays["grasps"], arrays["clouds"]
-    assert (gr["approach_offset"] >= 0).all()
+    # Drawn back (fingertips on the table, > 0) or deeper than the point (a person's start
+    # centred inside the object, < 0), never further than the pads reach.
+    assert np.isfinite(gr["approach_offset"]).all()
+    assert (np.abs(gr["approach_offset"][gr["kept"]]) <= 0.3).all()
     drawn = gr["kept"] & (gr["approach_offset"] > 1e-4)
     assert drawn.any(), "the tiny set has fingertip grasps drawn back from their points"
     ds = GraspDataset(path, "train", grasping_only=True, as_torch=False)

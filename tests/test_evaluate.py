@@ -30,12 +30,24 @@ def test_wilson_interval():
     assert wilson(0, 0) == (0.0, 1.0)
 
 
+def _points(path, split):
+    """The annealed points of a split's clouds (one fitness target each, however many grasps
+    share the point)."""
+    arrays, _ = read(path)
+    cl, gr = arrays["clouds"], arrays["grasps"]
+    out = 0
+    for r in np.flatnonzero(cl["split"].astype(str) == split):
+        s, n = int(cl["grasp_offset"][r]), int(cl["grasp_count"][r])
+        out += len(np.unique(gr["point_index"][s:s + n]))
+    return out
+
+
 def test_oracle_scores_at_the_ceiling_and_random_near_chance(tiny_dataset, tmp_path):
     path, _ = tiny_dataset
     ev = Evaluator(path, "train")
     oracle = ev.score(oracle_predictions(path, "train", tmp_path / "o.h5"), physics=False)
     assert oracle["classification"]["rate"] == 1.0
-    assert oracle["fitness_accuracy"] == 1.0 and oracle["fitness_points"] == 128
+    assert oracle["fitness_accuracy"] == 1.0 and oracle["fitness_points"] == _points(path, "train")
     assert oracle["rotation_error_deg"] < 0.1
     rand = ev.score(random_predictions(path, "train", tmp_path / "r.h5"), physics=False)
     assert rand["classification"]["rate"] <= 0.5
@@ -52,7 +64,7 @@ def test_oracle_on_the_labelled_test_clouds(tiny_dataset, tmp_path):
     r = Evaluator(path, "test").score(oracle_predictions(path, "test", tmp_path / "o.h5"),
                                       physics=False)
     assert r["classification"]["rate"] == 1.0
-    assert r["fitness_accuracy"] == 1.0 and r["fitness_points"] == 8 * 16
+    assert r["fitness_accuracy"] == 1.0 and r["fitness_points"] == _points(path, "test")
 
 
 def test_physics_of_oracle_top_grasps_equals_the_labels_own(tiny_dataset, tmp_path, catalogue):
@@ -237,7 +249,7 @@ def test_each_reference_is_one_command(tiny_dataset, tmp_path, name):
 
 
 def test_the_heuristic_grasps_from_above_clear_of_the_table(tiny_dataset):
-    from grasp_bench.scoring.references import TIP_CLEARANCE, top_down
+    from grasp_bench.labelling.starts import TIP_CLEARANCE, top_down
     from grasp_bench.transforms import quat_to_matrix
     from grasp_bench.world.gripper import GripperConfig, box_corners, world_boxes
 

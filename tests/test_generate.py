@@ -158,9 +158,9 @@ def test_unwritable_output_is_a_one_line_error(tmp_path):
 
 
 def test_physics_picks_each_clouds_best_label(tiny):
-    """Ranks are a permutation per cloud; a verified grasp that held outranks every
-    unverified one and every verified one that dropped; the verification tried kept grasps
-    in fitness order and stopped at the first that held every time."""
+    """Ranks are a permutation per cloud; labels come first; a verified label that held
+    outranks every unverified one and every verified one that dropped; every executed grasp
+    is collision-free, and one that held in every execution is a label."""
     from grasp_bench.data.assemble import label_order
 
     path, _ = tiny
@@ -170,20 +170,38 @@ def test_physics_picks_each_clouds_best_label(tiny):
     for r in np.flatnonzero(cl["grasping"]):
         s, n = int(cl["grasp_offset"][r]), int(cl["grasp_count"][r])
         rank, rob = gr["rank"][s:s + n], gr["physics_robust"][s:s + n]
-        fit, kept = gr["fitness"][s:s + n], gr["kept"][s:s + n]
+        kept, free = gr["kept"][s:s + n], gr["collision_free"][s:s + n]
         assert sorted(rank.tolist()) == list(range(n))
         tried = np.flatnonzero(rob >= 0)
+        assert free[tried].all()
+        assert kept[rob >= 1].all()
         if not kept.any():
             continue
-        assert len(tried) >= 1 and kept[tried].all()  # only kept grasps are executed
-        by_fitness = np.flatnonzero(kept)[np.argsort(-fit[kept], kind="stable")]
-        assert sorted(tried.tolist()) == sorted(by_fitness[:len(tried)].tolist())
+        assert len(tried) >= 1
         best = int(np.argmin(rank))
-        if (rob > 0).any():
-            assert rob[best] == rob.max() and rob[best] > 0
+        assert kept[best] and rank[kept].max() < rank[~kept].min(initial=n)
+        if (rob[kept] > 0).any():
+            assert rob[best] == rob[kept].max() and rob[best] > 0
             verified_best += 1
-        later = rank > rank[best]
-        assert not ((rob[later] > rob[best]) & (rob[best] > 0)).any()
     assert verified_best >= 3
     order = label_order(np.array([0.9, 0.8, 0.7, 0.6, 0.5]), np.array([0.0, -1, 0.4, 1.0, -1]))
     assert order.tolist() == [3, 2, 1, 4, 0]
+    kept = np.array([True, True, False, False, True])
+    order = label_order(np.array([0.9, 0.8, 0.7, 0.6, 0.5]), np.array([0.0, -1, 0.4, 1.0, -1]),
+                        kept)
+    assert order.tolist() == [1, 4, 0, 3, 2]
+
+
+def test_verification_takes_random_and_person_starts_in_turn():
+    """The fitter head of the two queues first; kept random-start grasps and collision-free
+    person's starts (kept or not); never a colliding one; at most n."""
+    from grasp_bench.data.jobs import verify_candidates
+
+    lab = {"fitness": np.array([0.9, 0.8, 0.3, 0.7, 0.2, 0.1, 0.6]),
+           "kept": np.array([True, True, False, True, False, False, True]),
+           "colliding": np.array([False, False, False, False, True, False, False]),
+           "seeded": np.array([False, False, True, False, True, True, False])}
+    assert verify_candidates(lab, 10).tolist() == [0, 2, 1, 5, 3, 6]
+    assert verify_candidates(lab, 3).tolist() == [0, 2, 1]
+    lab["seeded"][:] = False
+    assert verify_candidates(lab, 10).tolist() == [0, 1, 3, 6]

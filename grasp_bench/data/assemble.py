@@ -88,33 +88,44 @@ def add_grasps(grasps: dict[str, list[Any]], row: int, lab: dict[str, np.ndarray
     """Append the grasps of one labelled cloud (a label job's arrays, keys ``prefix`` +
     index, position, quaternion, width, factors, fitness, colliding, kept) as rows of cloud
     ``row``, whose ``points`` they were annealed on, with their physics outcomes (nominal,
-    and the robust fraction held; -1 not simulated); returns how many."""
+    and the robust fraction held; -1 not simulated); kept: above the fitness threshold, or
+    held in every execution; returns how many."""
     n = len(lab[prefix + "fitness"])
     grasps["cloud_index"].extend([row] * n)
     grasps["approach_offset"].extend(approach_offsets(
         points, lab[prefix + "index"], lab[prefix + "position"], lab[prefix + "quaternion"]))
     for field, key in (("point_index", "index"), ("position", "position"),
                        ("quaternion", "quaternion"), ("width", "width"),
-                       ("fitness", "fitness"), ("terms", "factors"), ("kept", "kept")):
+                       ("fitness", "fitness"), ("terms", "factors")):
         grasps[field].extend(lab[prefix + key])
+    # Physics is the referee: a collision-free grasp that held in every execution of its
+    # verification is a label whatever its fitness (data/jobs.verify_candidates).
+    kept = np.asarray(lab[prefix + "kept"], bool) | (
+        (np.asarray(robust) >= 1.0) & ~np.asarray(lab[prefix + "colliding"], bool))
+    grasps["kept"].extend(kept)
     grasps["collision_free"].extend(~lab[prefix + "colliding"])
     grasps["physics"].extend(physics)
     grasps["physics_robust"].extend(robust)
     rank = np.empty(n, np.int16)
-    rank[label_order(np.asarray(lab[prefix + "fitness"]), np.asarray(robust))] = np.arange(n)
+    rank[label_order(np.asarray(lab[prefix + "fitness"]), np.asarray(robust), kept)] = (
+        np.arange(n))
     grasps["rank"].extend(rank)
     return n
 
 
-def label_order(fitness: np.ndarray, robust: np.ndarray) -> np.ndarray:
-    """A cloud's grasps best first: those verified in physics that held at least once, by
-    robust success then fitness; then the unverified (robust -1), by fitness; then those
-    verified that never held. Ties keep row order. The verification tries grasps in fitness
-    order, so an unverified grasp is one that a better-ranked grasp made unnecessary."""
+def label_order(fitness: np.ndarray, robust: np.ndarray, kept: np.ndarray | None = None
+                ) -> np.ndarray:
+    """A cloud's grasps best first: the labels (``kept``; all if None) before the rest, and
+    within each, those verified in physics that held at least once, by robust success then
+    fitness; then the unverified (robust -1), by fitness; then those verified that never
+    held. Ties keep row order. The verification tries grasps in fitness order, so an
+    unverified grasp is one that a better-ranked grasp made unnecessary; labels first, so
+    that rank 0 is a per-point target wherever the cloud has one."""
     fitness, robust = np.asarray(fitness, np.float64), np.asarray(robust, np.float64)
+    label = np.ones(len(fitness), bool) if kept is None else np.asarray(kept, bool)
     tier = np.where(robust > 0, 0, np.where(robust < 0, 1, 2))
     held = np.where(robust > 0, robust, 0.0)
-    out: np.ndarray = np.lexsort((np.arange(len(fitness)), -fitness, -held, tier))
+    out: np.ndarray = np.lexsort((np.arange(len(fitness)), -fitness, -held, tier, ~label))
     return out
 
 

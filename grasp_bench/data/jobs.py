@@ -87,7 +87,7 @@ def label_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
                       camera_position=c["camera_pose"][:3, 3])
     save_job(out, {"index": lab.index, "position": lab.position, "quaternion": lab.quaternion,
                 "width": lab.width, "factors": lab.factors, "fitness": lab.fitness,
-                "colliding": lab.colliding, "kept": lab.kept,
+                "colliding": lab.colliding, "kept": lab.kept, "seeded": lab.seeded,
                 "physics": np.full(len(lab.fitness), -1, dtype=np.int8)})
     return name, index, int(lab.kept.sum())
 
@@ -129,12 +129,26 @@ def physics_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
 
 
 def verify_candidates(lab: dict[str, np.ndarray], n: int) -> np.ndarray:
-    """The rows a cloud's verification tries, in order: its kept grasps by fitness, at most
-    ``n`` (only kept grasps, so that the best label is always one of the per-point targets
-    of data/dataset.py)."""
+    """The rows a cloud's verification tries, in order, at most ``n``: the best by fitness
+    of its kept grasps annealed from random starts and of its collision-free grasps annealed
+    from a person's start (labelling/starts.py), kept or not, taken in turn, so that fitness,
+    which ranks physics poorly within kept grasps, does not keep a person's starts from being
+    tried. A person's start that holds in every execution becomes a label whatever its
+    fitness (data/assemble.add_grasps), so that the best label is always one of the per-point
+    targets of data/dataset.py."""
     order = np.argsort(-lab["fitness"], kind="stable")
-    out: np.ndarray = order[lab["kept"][order]][:n].astype(np.int64)
-    return out
+    seeded = np.asarray(lab.get("seeded", np.zeros(len(lab["fitness"]), bool)), bool)[order]
+    kept = np.asarray(lab["kept"], bool)[order]
+    free = ~np.asarray(lab["colliding"], bool)[order]
+    queues = [list(order[kept & ~seeded]), list(order[free & seeded])]
+    out: list[int] = []
+    fitness = lab["fitness"]
+    while len(out) < n and (queues[0] or queues[1]):
+        # One of each in turn, the fitter of the two first.
+        for q in sorted((q for q in queues if q), key=lambda q: -float(fitness[q[0]])):
+            if len(out) < n:
+                out.append(int(q.pop(0)))
+    return np.asarray(out, np.int64)
 
 
 def verify_job(args: tuple[str, str, str, str]) -> tuple[str, int, float]:

@@ -87,13 +87,14 @@ GROUPS: dict[str, tuple[Field, ...]] = {
         _f("terms", "float32", (5,), "the five factors: centre, between, contact, normals, "
                                      "width"),
         _f("collision_free", "bool", (), "no collision with the labeller's mesh and table"),
-        _f("kept", "bool", (), "fitness at or above the threshold"),
+        _f("kept", "bool", (), "a label: fitness at or above the threshold, or held in "
+           "every execution of its physics verification"),
         _f("physics", "int8", (), "-1 not simulated, 0 failed, 1 held in the grasp trial at "
            "its pose (docs/PHYSICS_TRIAL.md)"),
         _f("rank", "int16", (), "the grasp's place in its cloud's order, 0 its best label: "
-           "grasps verified in physics that held, by robust success then fitness; then the "
-           "unverified, by fitness; then the verified that dropped (data/assemble.py "
-           "label_order)"),
+           "kept grasps before the rest, and within each, those verified in physics that "
+           "held, by robust success then fitness; then the unverified, by fitness; then the "
+           "verified that dropped (data/assemble.py label_order)"),
         _f("physics_robust", "float32", (), "-1 not simulated, else the fraction of robust_k "
            "executions that held: at its pose and under seeded execution errors (the "
            "generate config's robust_* settings)"),

@@ -49,6 +49,11 @@ def verify(catalogue: Catalogue, path: str | Path, samples: int, seed: int = 0
                 label_job((*base, jid))
                 lab = load_job(job_file(work, "label", name, index))
                 s, n = int(cl["grasp_offset"][r]), int(cl["grasp_count"][r])
+                # kept: the labeller's, or held in every execution (the stored physics,
+                # which this check does not re-run; data/assemble.add_grasps).
+                robust = gr["physics_robust"][s:s + n] if n == len(lab["kept"]) else 0.0
+                lab = {**lab, "kept": np.asarray(lab["kept"], bool) | (
+                    (robust >= 1.0) & ~np.asarray(lab["colliding"], bool))}
                 for f, k in (("position", "position"), ("quaternion", "quaternion"),
                              ("width", "width"), ("fitness", "fitness"), ("terms", "factors"),
                              ("kept", "kept")):

@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 
 from grasp_bench.config import require
-from grasp_bench.labelling.fitness import FitnessConfig, centre_factor, combine, factors
+from grasp_bench.labelling.fitness import FitnessConfig, centre_factor, combine, factors, on_table
+from grasp_bench.labelling.starts import Starts, person_starts
 from grasp_bench.transforms import canonical, quat_multiply, quat_to_matrix
 from grasp_bench.world.collision import CollisionScene
 from grasp_bench.world.gripper import GripperConfig, world_boxes
@@ -57,6 +58,14 @@ class AnnealConfig:
     #: fitness.tip_clearance / 2 above the table, by at most max_lift (m), so that the
     #: point stays between the pads (the pad half length); 0 turns it off (table_lift).
     max_lift: float = 0.0325
+    #: Begin some grasps from the starts a person would try (labelling/starts.py: top-down
+    #: across the narrow axis, side grasps at the centre of mass height, rim pinches) in
+    #: place of as many random points; random starts alone missed the grasps a fixed rule
+    #: finds (the rule held on 16 of 24 small test clouds, labels from random starts on 12).
+    person_starts: bool = True
+    #: A person's start anneals with its steps scaled by this, refining the start rather than
+    #: wandering off it (its centre stays at its offset from its point, no table_lift).
+    start_step_scale: float = 0.25
     #: Grasps below this fitness are dropped from the dataset.
     threshold: float = 0.45
     #: "true": the object's true mesh; "cloud": a watertight mesh made from the cloud.
@@ -75,6 +84,7 @@ class AnnealConfig:
         require(0 <= self.threshold <= 1, "threshold must be in [0, 1]")
         require(0 <= self.max_lift <= self.gripper.pad_length / 2,
                 "max_lift must be in [0, pad_length / 2]")
+        require(0 < self.start_step_scale <= 1, "start_step_scale must be in (0, 1]")
         require(self.collision_mesh in ("true", "cloud"),
                 "collision_mesh must be 'true' or 'cloud'")
 
@@ -92,8 +102,9 @@ class Labels:
 
     ``index`` (g,) the cloud point each is centred on; ``position`` (g, 3), ``quaternion``
     (g, 4) w-first canonical, ``width`` (g,); ``factors`` (g, 5) and ``fitness`` (g,);
-    ``colliding`` (g,) whether the final state collides (fitness 0); ``reason`` says why a
-    cloud gave no usable grasps (None otherwise).
+    ``colliding`` (g,) whether the final state collides (fitness 0); ``seeded`` (g,) whether
+    it annealed from a person's start (labelling/starts.py); ``reason`` says why a cloud gave
+    no usable grasps (None otherwise).
     """
 
     index: np.ndarray
@@ -104,6 +115,7 @@ class Labels:
     fitness: np.ndarray
     colliding: np.ndarray
     kept: np.ndarray
+    seeded: np.ndarray
     reason: str | None = None
 
     @staticmethod
@@ -111,7 +123,7 @@ class Labels:
         z = np.zeros(0)
         return Labels(np.zeros(0, dtype=np.int64), np.zeros((0, 3)), np.zeros((0, 4)), z,
                       np.zeros((0, 5)), z, np.zeros(0, dtype=bool), np.zeros(0, dtype=bool),
-                      reason)
+                      np.zeros(0, dtype=bool), reason)
 
 
 def cloud_mesh(points: np.ndarray, normals: np.ndarray, camera_position: np.ndarray,
@@ -236,10 +248,13 @@ def _collides(scene: CollisionScene, position: np.ndarray, q: np.ndarray, w: np.
 
 def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: CollisionScene,
            cfg: AnnealConfig, rng: np.random.Generator,
-           timings: dict[str, float] | None = None) -> Labels:
+           timings: dict[str, float] | None = None, starts: Starts | None = None) -> Labels:
     """Anneal grasps centred on ``points[index]`` (all at once) and return them all.
 
-    ``timings``, if given, gathers the seconds spent in the fitness and in collision checks.
+    ``starts``, if given, begin the first len(starts) grasps (whose ``index`` must be the
+    starts' points) where they are collision-free; the others, and a colliding start, begin
+    from random starts. ``timings``, if given, gathers the seconds spent in the fitness and in
+    collision checks.
     """
     clock = {"fitness": 0.0, "collision": 0.0} if timings is None else timings
     clock.setdefault("fitness", 0.0)
@@ -257,6 +272,22 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
     nrm = np.asarray(normals, dtype=np.float64)[index]
     fc, gc = cfg.fitness, cfg.gripper
     centre = centre_factor(pts, index)
+    # Grasps begun from a person's start keep their centre at the start's offset from their
+    # point along the approach (``base``) and take smaller steps.
+    fixed = np.zeros(g, dtype=bool)
+    base = np.zeros(g)
+
+    def place(q: np.ndarray, w: np.ndarray, rows: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray]:
+        r = np.arange(g) if rows is None else rows
+        at, tips = table_lift(pos[r], nrm[r], q, w, cfg)
+        f = fixed[r]
+        if f.any():
+            x = quat_to_matrix(q[f])[:, :, 0]
+            at[f] = pos[r][f] - base[r][f][:, None] * x
+            tips[f] = on_table(at[f], q[f], w[f], fc, gc)
+        return at, tips
+
     # Start each grasp from the first collision-free of init_tries random starts, if any:
     # random rotations (top-down or side), fully open on even tries (the fewest collisions)
     # and at random openings on odd ones (so that thin walls, bowl and mug rims, get starts
@@ -266,6 +297,16 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
     widths[::2] = gc.max_width
     q, w = tries[0].copy(), widths[0].copy()
     hit = np.ones(g, dtype=bool)
+    if starts is not None and len(starts):
+        s = np.arange(min(len(starts), g))
+        require(bool(np.all(np.asarray(index)[s] == starts.index[s])),
+                "the first grasps' points must be the starts' points")
+        fixed[s], base[s] = True, starts.offset[s]
+        sq, sw = canonical(starts.quaternion[s]), starts.width[s]
+        at, _ = place(sq, sw, s)
+        free = ~timed("collision", _collides, scene, at, sq, sw, gc) & reachable(sq, cfg)
+        q[s[free]], w[s[free]], hit[s[free]] = sq[free], sw[free], False
+        fixed[s[~free]], base[s[~free]] = False, 0.0
     for k in range(cfg.init_tries):
         todo = np.flatnonzero(hit)
         if len(todo) == 0:
@@ -275,19 +316,22 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
         q[todo[free]] = tries[k, todo[free]]
         w[todo[free]] = widths[k, todo[free]]
         hit[todo[free]] = False
-    at, tips = table_lift(pos, nrm, q, w, cfg)
+    at, tips = place(q, w)
     f = timed("fitness", factors, pts, normals, index, q, w, fc, gc, centre, at, tips)
     fit = combine(f, hit, fc)
     best = (q.copy(), w.copy(), f.copy(), fit.copy(), hit.copy(), at.copy())
     decay = (cfg.t_end / cfg.t_start) ** (1.0 / max(cfg.iterations - 1, 1))
+    step = np.where(fixed, cfg.start_step_scale, 1.0)
     for it in range(cfg.iterations):
         temp = cfg.t_start * decay**it
         scale = 0.1 + 0.9 * (temp - cfg.t_end) / max(cfg.t_start - cfg.t_end, 1e-12)
-        q_new = canonical(quat_multiply(_random_rotation_steps(rng, g, cfg.rot_step * scale), q))
-        w_new = np.clip(w + rng.standard_normal(g) * cfg.width_step * scale, 0.0, gc.max_width)
+        q_new = canonical(quat_multiply(
+            _random_rotation_steps(rng, g, cfg.rot_step * scale * step), q))
+        w_new = np.clip(w + rng.standard_normal(g) * cfg.width_step * scale * step, 0.0,
+                        gc.max_width)
         u = rng.random(g)
         ok = reachable(q_new, cfg)
-        at_new, tips = table_lift(pos, nrm, q_new, w_new, cfg)
+        at_new, tips = place(q_new, w_new)
         f_new = timed("fitness", factors, pts, normals, index, q_new, w_new, fc, gc, centre,
                       at_new, tips)
         hit_new = np.ones(g, dtype=bool)
@@ -309,7 +353,7 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
                 np.where(better, False, best[4]), np.where(better[:, None], at, best[5]))
     q, w, f, fit, hit, at = best
     kept = ~hit & (fit >= cfg.threshold)
-    return Labels(np.asarray(index), at, q, w, f, fit, hit, kept)
+    return Labels(np.asarray(index), at, q, w, f, fit, hit, kept, fixed.copy())
 
 
 def label_cloud(points: np.ndarray, normals: np.ndarray, cfg: AnnealConfig,
@@ -340,7 +384,12 @@ def label_cloud(points: np.ndarray, normals: np.ndarray, cfg: AnnealConfig,
         v, fcs = cloud_mesh(pts, nrm, camera_position)
     scene = CollisionScene(v, fcs)
     index = np.sort(rng.choice(len(pts), cfg.n_grasps, replace=cfg.n_grasps > len(pts)))
-    labels = anneal(pts, nrm, index, scene, cfg, rng, timings)
+    starts = None
+    if cfg.person_starts:
+        starts = person_starts(pts, cfg.gripper, cfg.min_approach_y)
+        s = min(len(starts), cfg.n_grasps)
+        index[:s] = starts.index[:s]
+    labels = anneal(pts, nrm, index, scene, cfg, rng, timings, starts)
     if not labels.kept.any():
         reason = (f"no grasp reached the threshold {cfg.threshold} (best fitness "
                   f"{labels.fitness.max():.2f})")

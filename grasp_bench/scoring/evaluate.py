@@ -183,15 +183,21 @@ class Evaluator:
             s, n = int(clouds["grasp_offset"][r]), int(clouds["grasp_count"][r])
             if n == 0:
                 continue
-            p = gr["point_index"][s:s + n].astype(int)
-            t, f = gr["fitness"][s:s + n].astype(np.float64), cl["point_fitness"][j][p]
-            kept = gr["kept"][s:s + n]
+            # One target per point, as data/dataset.py gives it: the point's best-ranked
+            # grasp (labels rank before the rest, so it is a label wherever the point has one).
+            rank = gr["rank"][s:s + n].astype(np.int64)
+            by_rank = np.argsort(rank, kind="stable")
+            _, first = np.unique(gr["point_index"][s:s + n][by_rank], return_index=True)
+            sel = s + np.sort(by_rank[first])
+            p = gr["point_index"][sel].astype(int)
+            t, f = gr["fitness"][sel].astype(np.float64), cl["point_fitness"][j][p]
+            kept = gr["kept"][sel]
             y_true.append(t)
             y_pred.append(f.astype(np.float64))
             kept_all.append(kept)
             per_cloud[r]["fitness_mae"] = round(float(np.abs(t - f).mean()), 5)
             if kept.any():
-                qt = gr["quaternion"][s:s + n][kept].astype(np.float64)
+                qt = gr["quaternion"][sel][kept].astype(np.float64)
                 qp = cl["point_quaternion"][j][p[kept]].astype(np.float64)
                 q_true.append(qt)
                 q_pred.append(qp)

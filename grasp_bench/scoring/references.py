@@ -3,10 +3,11 @@ like any model's: a number means something only beside them.
 
 - ``oracle``: the dataset's own labels submitted as predictions (the ceiling the labels set),
   ranked as the dataset ranks them (``grasps/rank``: physics' verified pick first).
-- ``heuristic``: a rule with no learning. Straight down onto the middle of the cloud, closing
-  across its narrow horizontal axis, as deep as the palm allows over the object's top with
-  the fingertips clear of the table, opened 2 cm wider than the cloud across the fingers.
-  Ranks 1-4 turn the closing axis by 30, -30, 60 and 90 degrees.
+- ``heuristic``: a rule with no learning, the labeller's ``top`` starts (labelling/starts.py)
+  as they are. Straight down onto the middle of the cloud, closing across its narrow
+  horizontal axis, as deep as the palm allows over the object's top with the fingertips
+  clear of the table, opened 2 cm wider than the cloud across the fingers. Ranks 1-4 turn
+  the closing axis by 30, -30, 60 and 90 degrees.
 - ``random``: random classes, per-point outputs and grasps at random cloud points.
 - ``constant``: one answer for every cloud: the median fitness and the best single rotation
   of the train split's labels at every point, the most common train class, the heuristic's
@@ -24,57 +25,17 @@ import numpy as np
 from grasp_bench.classes import CLASSES
 from grasp_bench.data.h5io import read
 from grasp_bench.errors import ConfigError
+from grasp_bench.labelling.starts import TOP_TURNS, Grasp, top_down
 from grasp_bench.scoring.validate import MAX_WIDTH
-from grasp_bench.transforms import canonical, matrix_to_quat
-from grasp_bench.world.gripper import GripperConfig
+from grasp_bench.transforms import canonical
 
 #: The grasps each reference ranks per cloud (the scorer's precision of the top 5).
 RANKS = 5
-#: The heuristic's fingertips stay this far (m) above the table, so that an execution error
-#: of a few millimetres does not put them under it.
-TIP_CLEARANCE = 0.004
-#: ... and its palm this far above the cloud's highest point.
-PALM_CLEARANCE = 0.005
-#: Opening beyond the cloud's extent across the fingers (m).
-WIDTH_MARGIN = 0.02
-
-Grasp = tuple[np.ndarray, np.ndarray, float]
-
-
-def top_down(points: np.ndarray, turn: float = 0.0, gripper: GripperConfig | None = None
-             ) -> Grasp:
-    """The heuristic's grasp of a cloud (n, 3) (world frame, table at z = 0): approach
-    straight down, closing along the cloud's narrow horizontal axis turned by ``turn`` rad;
-    returns (position (3,), quaternion (4,), width)."""
-    g = gripper or GripperConfig()
-    pts = np.asarray(points, dtype=np.float64)
-    xy = pts[:, :2]
-    centre = xy.mean(axis=0)
-    _, axes = np.linalg.eigh(np.cov((xy - centre).T))
-    minor = axes[:, 0]
-    c, s = np.cos(turn), np.sin(turn)
-    closing = np.array([c * minor[0] - s * minor[1], s * minor[0] + c * minor[1]])
-    along = np.array([-closing[1], closing[0]])
-    half_pad = g.pad_length / 2
-    # Deepest centre with the palm (finger_back behind the pads) above the object's top, but
-    # never with the fingertips lower than the clearance.
-    top = float(pts[:, 2].max())
-    z = max(half_pad + TIP_CLEARANCE, top - (half_pad + g.finger_back) + PALM_CLEARANCE)
-    # The fingers pass around everything at or above their tips.
-    band = xy[pts[:, 2] >= z - half_pad]
-    band = band if len(band) else xy
-    across, length = band @ closing, band @ along
-    mid = closing * (across.min() + across.max()) / 2 + along * (length.min() + length.max()) / 2
-    width = float(min(MAX_WIDTH, across.max() - across.min() + WIDTH_MARGIN))
-    x_axis = np.array([0.0, 0.0, -1.0])
-    y_axis = np.array([closing[0], closing[1], 0.0])
-    rot = np.stack([x_axis, y_axis, np.cross(x_axis, y_axis)], axis=1)
-    return np.array([mid[0], mid[1], z]), canonical(matrix_to_quat(rot)), width
 
 
 def _heuristic_cloud(points: np.ndarray, rng: np.random.Generator, ctx: dict[str, Any]
                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[Grasp]]:
-    grasps = [top_down(points, np.deg2rad(t)) for t in (0.0, 30.0, -30.0, 60.0, 90.0)]
+    grasps = [top_down(points, np.deg2rad(t)) for t in TOP_TURNS]
     n = len(points)
     pos, quat, width = grasps[0]
     # Per point: the top grasp's rotation and width; fitness falls with the distance from the
