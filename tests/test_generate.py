@@ -60,7 +60,7 @@ def test_kill_minus_nine_then_resume_gives_the_same_bytes(tiny, tmp_path):
     env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
     proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
-    jobs = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.4.0.work") / "jobs"
+    jobs = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.5.0.work") / "jobs"
     deadline = time.time() + 120
     while time.time() < deadline and (not jobs.exists() or len(list(jobs.glob("*.npz"))) < 6):
         time.sleep(0.05)

@@ -16,7 +16,7 @@ import numpy as np
 from grasp_bench.errors import SchemaError
 
 FORMAT = "grasp_bench-dataset"
-SCHEMA_VERSION = "1.2.0"
+SCHEMA_VERSION = "1.3.0"
 
 
 @dataclass(frozen=True)

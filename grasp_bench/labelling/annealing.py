@@ -246,6 +246,34 @@ def _collides(scene: CollisionScene, position: np.ndarray, q: np.ndarray, w: np.
     return out
 
 
+def perturbed_fitness(points: np.ndarray, normals: np.ndarray, index: np.ndarray,
+                      position: np.ndarray, quaternion: np.ndarray, width: np.ndarray,
+                      scene: CollisionScene, cfg: AnnealConfig, rng: np.random.Generator,
+                      k: int = 8, position_error: float = 0.001,
+                      rotation_error: float = float(np.radians(1.0))) -> np.ndarray:
+    """Robust beats lucky: the mean fitness (g,) of ``k`` copies of each grasp under an
+    execution error, its centre moved by N(0, position_error) along each axis and turned
+    about a random axis by N(0, rotation_error) rad, a copy that collides or leaves the reach
+    bounds scoring 0. A grasp whose fitness holds only at its exact pose scores low."""
+    pts = np.asarray(points, dtype=np.float64)
+    g = len(index)
+    if g == 0:
+        return np.zeros(0)
+    fc, gc = cfg.fitness, cfg.gripper
+    centre = centre_factor(pts, index)
+    w = np.asarray(width, dtype=np.float64)
+    total = np.zeros(g)
+    for _ in range(k):
+        q = canonical(quat_multiply(_random_rotation_steps(rng, g, rotation_error),
+                                    np.asarray(quaternion, dtype=np.float64)))
+        at = np.asarray(position, dtype=np.float64) + rng.normal(0.0, position_error, (g, 3))
+        f = factors(pts, normals, index, q, w, fc, gc, centre, at, on_table(at, q, w, fc, gc))
+        hit = _collides(scene, at, q, w, gc) | ~reachable(q, cfg)
+        total += combine(f, hit, fc)
+    out: np.ndarray = total / k
+    return out
+
+
 def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: CollisionScene,
            cfg: AnnealConfig, rng: np.random.Generator,
            timings: dict[str, float] | None = None, starts: Starts | None = None) -> Labels:

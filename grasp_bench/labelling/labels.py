@@ -18,13 +18,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from grasp_bench.labelling.annealing import AnnealConfig, cloud_mesh, label_cloud
+from grasp_bench.labelling.annealing import AnnealConfig, cloud_mesh, label_cloud, perturbed_fitness
 from grasp_bench.labelling.fitness import FACTORS, combine
 from grasp_bench.logs import progress
 from grasp_bench.seeds import seed_for
 from grasp_bench.sensing.capture import CaptureConfig, capture, capture_seed
 from grasp_bench.sensing.scene import posed_mesh
-from grasp_bench.world.collision import collide_reference
+from grasp_bench.world.collision import CollisionScene, collide_reference
 from grasp_bench.world.gripper import world_boxes
 from grasp_bench.world.trial import grasp_trial
 
@@ -44,6 +44,8 @@ class Trial:
     kept: bool
     success: bool
     lift: float
+    #: annealing.perturbed_fitness: the fitness under a 1 mm / 1 degree execution error.
+    robust_fitness: float = float("nan")
 
 
 def why_ungraspable(vertices: np.ndarray, stroke: float) -> str:
@@ -104,13 +106,18 @@ def _object_trials(args: tuple[Any, ...]) -> tuple[list[Trial], dict[str, Any]]:
     rest = order[top:]
     pick = np.concatenate([order[:top],
                            np.sort(rng.choice(rest, min(spread, len(rest)), replace=False))])
+    pick = pick.astype(int)
+    robust_fit = perturbed_fitness(p.points, p.normals, labels.index[pick], labels.position[pick],
+                                   labels.quaternion[pick], labels.width[pick],
+                                   CollisionScene(v, f), anneal_cfg, rng)
     trials = []
-    for i in pick.astype(int):
+    for i, rf in zip(pick, robust_fit, strict=True):
         r = grasp_trial(cat, name, cap.placement.pose, labels.position[i],
                         labels.quaternion[i], float(labels.width[i]), anneal_cfg.gripper)
         trials.append(Trial(name, entry.class_name, float(labels.fitness[i]),
                             tuple(float(x) for x in labels.factors[i]),
-                            float(labels.width[i]), bool(labels.kept[i]), r.success, r.lift))
+                            float(labels.width[i]), bool(labels.kept[i]), r.success, r.lift,
+                            float(rf)))
     return trials, info
 
 
@@ -170,6 +177,7 @@ def summarise(trials: Sequence[Trial], threshold: float,
     ok = np.array([t.success for t in trials], dtype=bool)
     classes = np.array([t.class_name for t in trials])
     factors = np.array([t.factors for t in trials]).reshape(-1, len(FACTORS))
+    robust = np.array([t.robust_fitness for t in trials], dtype=np.float64)
     bins = [{"bin": f"{b / 10:.1f}-{(b + 1) / 10:.1f}", "trials": int(m.sum()),
              "success": round(float(ok[m].mean()), 4)} for b, m in _bins(fit)]
     above = fit >= threshold
@@ -185,6 +193,10 @@ def summarise(trials: Sequence[Trial], threshold: float,
         "success_above": round(float(ok[above].mean()), 4) if above.any() else None,
         "success_all": round(float(ok.mean()), 4) if len(ok) else None,
         "roc_auc": round(roc_auc(fit, ok), 4),
+        # Within the labels (at or above the threshold): does fitness rank what holds?
+        "roc_auc_kept": round(roc_auc(fit[above], ok[above]), 4),
+        "robust_fitness_auc": round(roc_auc(robust, ok), 4),
+        "robust_fitness_auc_kept": round(roc_auc(robust[above], ok[above]), 4),
         "factor_auc": {n: round(roc_auc(factors[:, i], ok), 4) for i, n in enumerate(FACTORS)},
         "bins": bins,
         "per_class": per_class,
@@ -219,8 +231,10 @@ def calibration_plot(trials: Sequence[Trial], out: str | Path, threshold: float,
     ax.set_ylim(0, 1.05)
     ax.set_xlabel("annealed fitness (bin centre; trials per bin above the points)")
     ax.set_ylabel("grasps that held in physics")
-    ax.set_title(f"Label calibration: AUC {roc_auc(fit, ok.astype(bool)):.2f}, "
-                 f"{len(fit)} trials")
+    above = fit >= threshold
+    ax.set_title(f"Label calibration: AUC {roc_auc(fit, ok.astype(bool)):.2f} "
+                 f"({roc_auc(fit[above], ok[above].astype(bool)):.2f} within the labels), "
+                 f"{len(fit)} trials", fontsize=10)
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     return save_figure(fig, out)

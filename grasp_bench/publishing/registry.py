@@ -54,7 +54,7 @@ def parse_spec(spec: str) -> tuple[str, str | None]:
     name, sep, version = spec.partition("@")
     if not _NAME.fullmatch(name) or (sep and not is_semver(version)):
         raise ConfigError(f"{spec!r} is not NAME or NAME@VERSION with a semantic version "
-                          "(e.g. grasp_bench-small@0.4.0)")
+                          "(e.g. grasp_bench-small@0.5.0)")
     return name, (version if sep else None)
 
 
@@ -254,7 +254,7 @@ def registry_from_dict(data: dict[str, Any], path: Path) -> Registry:
             name, version = parse_spec(spec)
         except ConfigError:
             raise ConfigError(f"{where}: the key must be NAME@VERSION with a semantic version "
-                              "(e.g. grasp_bench-small@0.4.0)") from None
+                              "(e.g. grasp_bench-small@0.5.0)") from None
         if version is None:
             raise ConfigError(f"{where}: the key must name a version (NAME@VERSION)")
         t = from_dict(_Table, table, where)

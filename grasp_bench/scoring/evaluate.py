@@ -167,6 +167,13 @@ class Evaluator:
             out[c] = row
         return out
 
+    def label_config(self) -> Any:
+        """The labeller settings (annealing.AnnealConfig) the dataset was made with."""
+        from grasp_bench.config import from_dict
+        from grasp_bench.labelling.annealing import AnnealConfig
+
+        return from_dict(AnnealConfig, config_of(self.attrs)["label"])
+
     def _grasp_terms(self, pred: dict[str, Any], order: np.ndarray,
                      per_cloud: dict[int, dict[str, Any]]) -> dict[str, Any]:
         """Fitness and rotation metrics at the labelled points, with their references."""
@@ -213,7 +220,9 @@ class Evaluator:
             mae = float(np.abs(t - f).mean())
             c, c_mae = M.best_constant_mae(t)
             sk = M.skill(mae, c_mae)
-            auc = M.roc_auc(f, kept)
+            # Fitness against the labeller's threshold: kept also holds grasps that physics
+            # promoted below it (data/assemble.add_grasps), which no fitness can rank.
+            auc = M.roc_auc(f, t >= self.label_config().threshold)
             out.update(fitness_accuracy=round(1 - mae, 4), fitness_points=len(t),
                        fitness_constant=round(c, 4), fitness_constant_accuracy=round(1 - c_mae, 4),
                        fitness_skill=None if sk is None else round(sk, 4),
@@ -244,13 +253,11 @@ class Evaluator:
     def _analytic(self, top: dict[int, Any]) -> tuple[dict[int, bool], dict[int, bool]]:
         """Per cloud: the top grasp free of the true mesh and the table; and free and at or
         above the labeller's threshold under the dataset's own fitness settings."""
-        from grasp_bench.config import from_dict
-        from grasp_bench.labelling.annealing import AnnealConfig
         from grasp_bench.labelling.fitness import combine, factors
         from grasp_bench.world.collision import CollisionScene
         from grasp_bench.world.gripper import world_boxes
 
-        label = from_dict(AnnealConfig, config_of(self.attrs)["label"])
+        label = self.label_config()
         free: dict[int, bool] = {}
         agree: dict[int, bool] = {}
         for r, (pos, q, w) in top.items():
@@ -320,8 +327,8 @@ def score_table(r: dict[str, Any]) -> str:
         f"scores {_num(r['fitness_constant_accuracy'], '.4f')}",
         f"  fitness skill         {_num(r['fitness_skill'], '+.4f')} (1 - MAE / MAE of the best "
         f"constant: 1 perfect, <= 0 no better than a constant)",
-        f"  fitness ROC AUC       {_num(r['fitness_auc'], '.4f')} (kept against dropped "
-        "grasps; 0.5 is chance)",
+        f"  fitness ROC AUC       {_num(r['fitness_auc'], '.4f')} (grasps at or above the "
+        "labeller's threshold against those below; 0.5 is chance)",
         f"  rotation error        {_num(r['rotation_error_deg'], '.1f')} deg "
         f"({r['rotation_points']} kept grasps); best single rotation "
         f"{_num(r['rotation_constant_deg'], '.1f')} deg",
