@@ -260,7 +260,7 @@ def perturbed_fitness(points: np.ndarray, normals: np.ndarray, index: np.ndarray
     if g == 0:
         return np.zeros(0)
     fc, gc = cfg.fitness, cfg.gripper
-    centre = centre_factor(pts, index)
+    centre = centre_factor(pts, index, cfg.fitness.centre_radius_cap)
     w = np.asarray(width, dtype=np.float64)
     total = np.zeros(g)
     for _ in range(k):
@@ -299,7 +299,7 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
     pos = pts[index]
     nrm = np.asarray(normals, dtype=np.float64)[index]
     fc, gc = cfg.fitness, cfg.gripper
-    centre = centre_factor(pts, index)
+    centre = centre_factor(pts, index, cfg.fitness.centre_radius_cap)
     # Grasps begun from a person's start keep their centre at the start's offset from their
     # point along the approach (``base``) and take smaller steps.
     fixed = np.zeros(g, dtype=bool)

@@ -7,7 +7,11 @@ along z (|z| <= pad_width / 2), and inside the opening along y (|y| < width / 2)
 is in [0, 1]; the fitness is their weighted mean, and 0 for a colliding grasp.
 
 1. ``centre``: 1 - |p - c| / r, p the grasp point, c the cloud's centroid and r the largest
-   distance of a cloud point from c. The thesis' proxy for the centre of mass; fixed per grasp.
+   distance of a cloud point from c, but at most ``centre_radius_cap`` (ours: the thesis has
+   no cap). The thesis' proxy for the centre of mass; fixed per grasp. The cap makes the lever
+   arm count in metres on long objects, where the torque a grip must resist grows with it:
+   kept grasps of hammers more than 8 cm from the centre of mass held 43 % of executions
+   under a 1 mm / 1 degree error, those nearer 93-96 % (docs/LABELLER.md).
 2. ``between``: the fraction of the cloud between the fingers, divided by ``full_between``
    (0.15: a pad-sized slice through a can from one side holds about that much of its visible
    cloud) and capped at 1. Grasps on more of the object hold it better.
@@ -83,6 +87,8 @@ class FitnessConfig:
     #: grasp and held in 70 % of trials, and fitness above 0.6 predicted success worse
     #: than fitness 0.5-0.6).
     wall_weight: float = 0.5
+    #: Factor 1's radius r is at most this (m); 0: the thesis' r, the cloud's own extent.
+    centre_radius_cap: float = 0.10
 
     def __post_init__(self) -> None:
         w = self.weights()
@@ -90,6 +96,7 @@ class FitnessConfig:
         require(self.full_between > 0 and self.contact_scale > 0 and self.normal_band >= 0,
                 "need full_between > 0, contact_scale > 0 and normal_band >= 0")
         require(0 < self.normal_cone < 90, "normal_cone must be in (0, 90) degrees")
+        require(self.centre_radius_cap >= 0, "centre_radius_cap must be >= 0 (0: no cap)")
         require(self.tip_clearance >= 0 and self.wall_radius > 0
                 and 0 <= self.wall_weight <= 1,
                 "need tip_clearance >= 0, wall_radius > 0 and wall_weight in [0, 1]")
@@ -104,11 +111,13 @@ class FitnessConfig:
                          self.w_width])
 
 
-def centre_factor(points: np.ndarray, index: np.ndarray) -> np.ndarray:
-    """Factor 1 for grasps centred on ``points[index]``: (g,)."""
+def centre_factor(points: np.ndarray, index: np.ndarray, cap: float = 0.0) -> np.ndarray:
+    """Factor 1 for grasps centred on ``points[index]``: (g,); ``cap`` > 0 caps the radius
+    (FitnessConfig.centre_radius_cap)."""
     pts = np.asarray(points, dtype=np.float64)
     c = pts.mean(axis=0)
     r = float(np.sqrt(((pts - c) ** 2).sum(axis=1)).max())
+    r = min(r, cap) if cap > 0 else r
     d = np.sqrt(((pts[index] - c) ** 2).sum(axis=1))
     return np.clip(1.0 - d / r, 0.0, 1.0) if r > 0 else np.ones(len(index))
 
@@ -145,7 +154,8 @@ def factors(points: np.ndarray, normals: np.ndarray, index: np.ndarray, quaterni
                        cfg.normal_band, np.cos(np.radians(cfg.normal_cone)), cfg.wall_radius,
                        cfg.wall_height, cfg.wall_weight])
     out = np.zeros((len(w), 5))
-    out[:, 0] = centre_factor(pts, idx) if centre is None else centre
+    out[:, 0] = (centre_factor(pts, idx, cfg.centre_radius_cap) if centre is None
+                 else centre)
     table = np.ascontiguousarray(on_table(at, q, w, cfg, gripper) if tips is None else tips)
     between, out[:, 2], out[:, 3] = grasp_factors(pts, nrm, at, rot, w, table,
                                                           params).T
@@ -171,6 +181,8 @@ def factors_reference(points: np.ndarray, normals: np.ndarray, i: int, quaternio
     r = quat_to_matrix(q)
     centroid = pts.mean(axis=0)
     radius = max(float(np.linalg.norm(p - centroid)) for p in pts)
+    if cfg.centre_radius_cap > 0:
+        radius = min(radius, cfg.centre_radius_cap)
     f1 = 1.0 - float(np.linalg.norm(pts[i] - centroid)) / radius if radius > 0 else 1.0
     lowest = min(float(c[2]) for c in box_corners(*world_boxes(at, q, width, gripper))
                  .reshape(-1, 3))
