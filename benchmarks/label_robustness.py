@@ -2,7 +2,8 @@
 are: up to PER_CLASS (default 60) kept grasps of each class, drawn with a seeded Generator,
 each executed 5 times (world/robust.py: at its pose and under 4 seeded execution errors of up
 to MM mm per axis and DEG degrees about a random axis; default 1,1). Per class: the mean
-fraction of executions held and the share of grasps held in all 5. The target of the labels
+fraction of executions held (a bootstrap 95 % interval over the grasps, whose executions
+share a pose) and the share of grasps held in all 5. The target of the labels
 issue: at least 80 % held under 1 mm / 1 degree for cutlery and hardware.
 
 One process. Prints one JSON object on its last line.
@@ -43,10 +44,15 @@ def main(dataset: str, per_class: int = 60, error: tuple[float, float] = (1.0, 1
         fr = np.array([robust_trial(cat, *grasp_args(arrays, int(i)),
                                     np.random.default_rng(int(i)), robust=cfg).fraction
                        for i in rows])
+        # A 95 % interval of the share held: the grasps resampled (their executions share a
+        # pose, so they are not independent draws).
+        boot = fr[np.random.default_rng(6).integers(0, len(fr), (2000, len(fr)))].mean(axis=1)
+        lo, hi = np.percentile(boot, [2.5, 97.5])
         out[c] = {"grasps": len(rows), "held": round(float(fr.mean()), 4),
+                  "held_ci95": [round(float(lo), 4), round(float(hi), 4)],
                   "held_all": round(float((fr >= 1.0).mean()), 4)}
-        print(f"{c:20s} {len(rows):3d} kept grasps: {fr.mean():.1%} of executions held, "
-              f"{(fr >= 1.0).mean():.1%} held in all 5", flush=True)
+        print(f"{c:20s} {len(rows):3d} kept grasps: {fr.mean():.1%} [{lo:.1%}, {hi:.1%}] of "
+              f"executions held, {(fr >= 1.0).mean():.1%} held in all 5", flush=True)
     print(json.dumps({"benchmark": "label_robustness", "cores": os.cpu_count(),
                       "dataset": dataset, "position_error_mm": error[0],
                       "rotation_error_deg": error[1], "per_class": out,
