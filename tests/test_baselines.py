@@ -43,10 +43,11 @@ def test_rotation_loss_treats_the_flipped_grasp_as_equal():
 def trained(tiny_dataset, tmp_path_factory):
     out = tmp_path_factory.mktemp("runs")
     path, _ = tiny_dataset
-    return {m: run(m, "tiny", path, out, split="train") for m in ("graspcaps", "ablated")}
+    return {m: run(m, "tiny", path, out, split="train")
+            for m in ("graspcaps", "ablated", "graspcaps-pointwise")}
 
 
-@pytest.mark.parametrize("model", ["graspcaps", "ablated"])
+@pytest.mark.parametrize("model", ["graspcaps", "ablated", "graspcaps-pointwise"])
 def test_tiny_training_learns_and_predicts(trained, tiny_dataset, model):
     r = trained[model]
     losses = r["stage1_loss"]
@@ -83,4 +84,42 @@ def test_baseline_cli_lists_what_is_installed(tiny_dataset):
     from grasp_bench.cli import main
 
     r = CliRunner().invoke(main, ["baseline", "nope", "--dataset", str(tiny_dataset[0])])
-    assert r.exit_code == 2 and "installed: ablated, graspcaps" in r.output
+    assert r.exit_code == 2 and ("installed: ablated, ablated-pointwise, graspcaps, "
+                                 "graspcaps-pointwise") in r.output
+
+
+@pytest.mark.parametrize("capsules", [True, False])
+def test_pointwise_heads_follow_the_points_and_the_thesis_heads_do_not(capsules):
+    """Permuting a cloud's points permutes the per-point network's outputs (the grasp at a
+    point belongs to the point); the thesis' global heads tie output i to index i."""
+    from baselines.graspcaps.model import GraspNet, NetConfig
+
+    torch.manual_seed(0)
+    cfg = NetConfig(points=64, k=8, channels=(8, 8, 16, 16), emb=32, fc=16, class_dim=8,
+                    head_hidden=(16, 32))
+    x = torch.randn(2, 64, 3, dtype=torch.float64)
+    perm = torch.randperm(64)
+    for pointwise in (True, False):
+        net = GraspNet(cfg, capsules=capsules, pointwise=pointwise).double().eval()
+        a, b = net(x), net(x[:, perm])
+        assert torch.allclose(a["class_scores"], b["class_scores"], atol=1e-9)
+        follows = all(torch.allclose(a[k][:, perm], b[k], atol=1e-9)
+                      for k in ("quaternion", "quality", "width", "offset"))
+        assert follows == pointwise
+        assert a["offset"].shape == (2, 64) and a["quaternion"].shape == (2, 64, 4)
+
+
+def test_predicted_grasps_are_placed_by_the_predicted_offset(trained, tiny_dataset):
+    """position = point - offset * approach: the predictions file's grasp centres lie on the
+    approach line through a cloud point, the predicted offset away from it."""
+    from grasp_bench.transforms import quat_to_matrix
+
+    arrays, _ = read_predictions(trained["graspcaps-pointwise"]["predictions"])
+    data, _ = read(tiny_dataset[0])
+    g = arrays["grasps"]
+    x = quat_to_matrix(g["quaternion"].astype(np.float64))[:, :, 0]
+    for pos, ax, c in zip(g["position"].astype(np.float64), x, g["cloud_index"], strict=True):
+        pts = data["clouds"]["points"][c].astype(np.float64)
+        rel = pts - pos
+        perp = np.linalg.norm(rel - (rel @ ax)[:, None] * ax, axis=1)
+        assert perp.min() < 1e-5

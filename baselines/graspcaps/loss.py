@@ -1,7 +1,8 @@
 """The thesis' loss (its eq. 14, DESIGN §4), and the ablation's.
 
 L = margin(capsule norms) + 0.0005 * MSE(reconstruction, points)
-    + T * [MSE(quality) + q * (rotation loss + 0.001 * MSE(width))]
+    + T * [MSE(quality) + q * (rotation loss + 0.001 * MSE(width)
+                              + 0.05 * MSE(offset / 1 cm))]
 
 Open points, resolved:
 - **Points without a label.** Of a cloud's 1024 points only those a grasp was annealed on
@@ -13,6 +14,9 @@ Open points, resolved:
 - **Rotation loss** is min(1 - |r . r^|, 1 - |r' . r^|) with r' = r rotated by pi about the
   grasp's x axis (the same physical grasp).
 - **Ablation**: BCE with logits against one-hot classes in place of the margin loss.
+- **Offset** (ours: the thesis' labels have none): the approach offset's squared error in
+  centimetres, weighted 0.05, so that a 1 cm error costs what a 36 degree rotation error does
+  in the rotation loss (1 - cos 18 degrees); our choice, not yet tuned by measurement.
 """
 
 from __future__ import annotations
@@ -23,6 +27,8 @@ import torch.nn.functional as F
 M_PLUS, M_MINUS, LAMBDA = 0.9, 0.1, 0.5
 RECON_WEIGHT = 0.0005
 WIDTH_WEIGHT = 0.001
+OFFSET_WEIGHT = 0.05
+OFFSET_UNIT = 0.01
 
 
 def margin_loss(norms: torch.Tensor, labels: torch.Tensor) -> torch.Tensor:
@@ -61,7 +67,8 @@ def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], cap
         q = batch["fitness"][kept]
         rot = symmetric_rotation_loss(out["quaternion"][kept], batch["quaternion"][kept])
         width = (out["width"][kept] - batch["width"][kept]) ** 2
-        grasp = (q * (rot + WIDTH_WEIGHT * width)).mean()
+        offset = ((out["offset"][kept] - batch["offset"][kept]) / OFFSET_UNIT) ** 2
+        grasp = (q * (rot + WIDTH_WEIGHT * width + OFFSET_WEIGHT * offset)).mean()
     else:
         grasp = zero
     loss = cls + RECON_WEIGHT * recon + quality + grasp

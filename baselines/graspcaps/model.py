@@ -19,6 +19,20 @@ Choices where the thesis is open or contradicts itself:
   softplus (>= 0).
 - **Ablation**: the same features; classes from a linear layer on the 1024-vector (logits,
   trained with BCE-with-logits against one-hot targets); the heads read the 1024-vector.
+- **Approach offset** (ours: the thesis' labels have none): a fifth head gives each point's
+  offset along the approach from the point to the grasp centre (metres, the dataset's
+  ``approach_offset``), so that a fingertip grasp drawn back from its point, or a centre deeper
+  than its point, can be expressed.
+
+The thesis' heads are fully connected from one global vector to 1024 x {3, 4, 1, 1}: output
+"point i" is tied to the index i, while the input's point order is arbitrary, so the faithful
+network cannot make the grasp at a point depend on that point's surroundings. The per-point
+variant (``pointwise=True``, the ``graspcaps-pointwise`` and ``ablated-pointwise`` baselines)
+replaces the quaternion, quality, width and offset heads by one shared point-wise MLP (1x1
+convolutions, as DGCNN's segmentation network) over each point's own EdgeConv features
+concatenated with the heads' global input (the masked capsules, or the 1024-vector): permuting
+the input points permutes its outputs. The reconstruction head stays global (it regularises the
+capsules; a cloud's shape has no point order to keep).
 """
 
 from __future__ import annotations
@@ -65,12 +79,15 @@ class Features(nn.Module):
             assert isinstance(layer, EdgeConv)
             layer.fast = fast
 
-    def forward(self, x: torch.Tensor) -> torch.Tensor:
+    def forward(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The global vector (batch, emb) and each point's EdgeConv features (batch,
+        sum(channels), points)."""
         outs = []
         for layer in self.layers:
             x = layer(x)
             outs.append(x)
-        return self.mix(torch.cat(outs, dim=1)).max(dim=-1)[0]
+        local = torch.cat(outs, dim=1)
+        return self.mix(local).max(dim=-1)[0], local
 
 
 def squash(s: torch.Tensor, dim: int = -1) -> torch.Tensor:
@@ -114,16 +131,32 @@ class Head(nn.Module):
         return self.net(x)
 
 
-class GraspNet(nn.Module):
-    """GraspCaps (``capsules=True``) or the ablated network. forward returns a dict:
-    ``class_scores`` (b, 8) (capsule norms, or logits), ``recon`` (b, points, 3),
-    ``quaternion`` (b, points, 4) unit, ``quality`` (b, points) in [0, 1], ``width`` (b,
-    points) >= 0."""
+class PointHead(nn.Module):
+    """A shared point-wise MLP: (b, inp, n) -> (b, out, n)."""
 
-    def __init__(self, cfg: NetConfig, capsules: bool = True):
+    def __init__(self, inp: int, hidden: tuple[int, int], out: int):
+        super().__init__()
+        self.net = nn.Sequential(nn.Conv1d(inp, hidden[0], 1), nn.LeakyReLU(0.2),
+                                 nn.Conv1d(hidden[0], hidden[1], 1), nn.LeakyReLU(0.2),
+                                 nn.Conv1d(hidden[1], out, 1))
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        out: torch.Tensor = self.net(x)
+        return out
+
+
+class GraspNet(nn.Module):
+    """GraspCaps (``capsules=True``) or the ablated network, with the thesis' global heads or
+    per-point ones (``pointwise``). forward returns a dict: ``class_scores`` (b, 8) (capsule
+    norms, or logits), ``recon`` (b, points, 3), ``quaternion`` (b, points, 4) unit,
+    ``quality`` (b, points) in [0, 1], ``width`` (b, points) >= 0, ``offset`` (b, points)
+    metres."""
+
+    def __init__(self, cfg: NetConfig, capsules: bool = True, pointwise: bool = False):
         super().__init__()
         self.cfg = cfg
         self.capsules = capsules
+        self.pointwise = pointwise
         self.features = Features(cfg)
         if capsules:
             self.caps = Capsules(cfg)
@@ -133,14 +166,25 @@ class GraspNet(nn.Module):
             head_in = cfg.emb
         n = cfg.points
         self.recon = Head(head_in, cfg.head_hidden, 3 * n)
-        self.quat = Head(head_in, cfg.head_hidden, 4 * n)
-        self.quality = Head(head_in, cfg.head_hidden, n)
-        self.width = Head(head_in, cfg.head_hidden, n)
+        if pointwise:
+            # quaternion 4, quality 1, width 1, offset 1 per point.
+            self.point = PointHead(sum(cfg.channels) + head_in, cfg.head_hidden, 7)
+        else:
+            self.quat = Head(head_in, cfg.head_hidden, 4 * n)
+            self.quality = Head(head_in, cfg.head_hidden, n)
+            self.width = Head(head_in, cfg.head_hidden, n)
+            self.offset = Head(head_in, cfg.head_hidden, n)
+
+    @property
+    def name(self) -> str:
+        """The baseline's name: graspcaps or ablated, -pointwise for per-point heads."""
+        return ("graspcaps" if self.capsules else "ablated") + (
+            "-pointwise" if self.pointwise else "")
 
     def forward(self, points: torch.Tensor, labels: torch.Tensor | None = None
                 ) -> dict[str, torch.Tensor]:
         """points (b, n, 3) normalised; ``labels`` (b,) picks the kept capsule in training."""
-        feat = self.features(points.transpose(1, 2))
+        feat, local = self.features(points.transpose(1, 2))
         if self.capsules:
             v = self.caps(feat)
             scores = v.norm(dim=-1)
@@ -150,9 +194,17 @@ class GraspNet(nn.Module):
         else:
             scores = self.classifier(feat)
             head_in = feat
-        b, n = points.shape[0], self.cfg.points
-        q = self.quat(head_in).view(b, n, 4)
-        return {"class_scores": scores, "recon": self.recon(head_in).view(b, n, 3),
+        b, n = points.shape[0], points.shape[1]
+        recon = self.recon(head_in).view(b, self.cfg.points, 3)
+        if self.pointwise:
+            g = head_in.unsqueeze(-1).expand(-1, -1, local.shape[-1])
+            o = self.point(torch.cat([local, g], dim=1)).transpose(1, 2)  # (b, n, 7)
+            q, quality, width, offset = o[..., :4], o[..., 4], o[..., 5], o[..., 6]
+        else:
+            q = self.quat(head_in).view(b, n, 4)
+            quality, width = self.quality(head_in), self.width(head_in)
+            offset = self.offset(head_in)
+        return {"class_scores": scores, "recon": recon,
                 "quaternion": q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8),
-                "quality": torch.sigmoid(self.quality(head_in)),
-                "width": F.softplus(self.width(head_in))}
+                "quality": torch.sigmoid(quality), "width": F.softplus(width),
+                "offset": offset}

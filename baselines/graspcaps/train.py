@@ -1,5 +1,6 @@
-"""Training, checkpoints and prediction for GraspCaps and the ablated network, through
-grasp_bench's public API only (GraspDataset, h5io.write_predictions).
+"""Training, checkpoints and prediction for GraspCaps and the ablated network, each with the
+thesis' global heads or per-point ones (model.py), through grasp_bench's public API only
+(GraspDataset, h5io.write_predictions).
 
 Two stages as the thesis: the whole network on the recognition set (train split), then the
 feature extractor and capsules frozen and the heads trained on the grasping set. Adam,
@@ -28,6 +29,7 @@ from grasp_bench.data.schema import SCHEMA_VERSION
 from grasp_bench.errors import ConfigError, GraspBenchError
 from grasp_bench.logs import progress
 from grasp_bench.scoring.evaluate import MAX_WIDTH
+from grasp_bench.transforms import quat_to_matrix
 
 from .loss import total_loss
 from .model import GraspNet, NetConfig
@@ -86,12 +88,25 @@ def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc
         history.append(total / max(n, 1))
 
 
-def train(dataset: str | Path, cfg: TrainConfig, capsules: bool, device: str = "cpu"
+MODELS = ("graspcaps", "ablated", "graspcaps-pointwise", "ablated-pointwise")
+
+
+def net_for(model: str, cfg: NetConfig) -> GraspNet:
+    """The network a baseline name stands for (MODELS)."""
+    if model not in MODELS:
+        raise ConfigError(f"unknown model {model!r}; valid: {', '.join(MODELS)}")
+    return GraspNet(cfg, capsules=model.startswith("graspcaps"),
+                    pointwise=model.endswith("-pointwise"))
+
+
+def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
           ) -> tuple[GraspNet, dict[str, Any]]:
-    """Train on ``dataset``; returns the network and a record (losses per epoch, time)."""
+    """Train baseline ``model`` (MODELS) on ``dataset``; returns the network and a record
+    (losses per epoch, time)."""
     torch.manual_seed(cfg.seed)
     t0 = time.perf_counter()
-    net = GraspNet(cfg.net, capsules=capsules).to(device)
+    net = net_for(model, cfg.net).to(device)
+    capsules = net.capsules
     recog = GraspDataset(dataset, "train", augment=True, seed=cfg.seed)
     if len(recog) == 0:
         raise GraspBenchError(f"{dataset}: no train clouds")
@@ -122,7 +137,7 @@ def save_checkpoint(path: str | Path, net: GraspNet, cfg: TrainConfig, dataset: 
                     record: dict[str, Any]) -> Path:
     """A state dict with metadata (plain types only, so weights_only loading works)."""
     _, attrs = read(dataset)
-    meta = {"model": "graspcaps" if net.capsules else "ablated",
+    meta = {"model": net.name,
             "dataset_content_hash": attrs["content_hash"],
             "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
             "net": dataclasses.asdict(cfg.net), "grasp_bench_version": __version__,
@@ -154,8 +169,13 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
     fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                               for k, v in meta["net"].items()}
     net_cfg = NetConfig(**fields)
-    net = GraspNet(net_cfg, capsules=meta["model"] == "graspcaps")
-    net.load_state_dict(blob["state_dict"])
+    net = net_for(meta["model"], net_cfg)
+    try:
+        net.load_state_dict(blob["state_dict"])
+    except RuntimeError:
+        raise GraspBenchError(f"{path}: its weights do not fit the {meta['model']} network of "
+                              "this version (a checkpoint from before the offset head?); "
+                              "retrain it") from None
     net.eval()
     return net, meta
 
@@ -208,6 +228,7 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
             fit_err.extend(np.abs(quality[item["annealed"]] - item["fitness"][item["annealed"]]))
         smooth = smooth_fitness(item["points"], quality, cfg.smooth_k, cfg.smooth_sigma)
         quat = o["quaternion"][0].float().cpu().numpy()
+        offset = o["offset"][0].float().cpu().numpy().astype(np.float64)
         # The head is unbounded above (softplus); the gripper is not: clip to its stroke.
         width = np.clip(o["width"][0].float().cpu().numpy(), 0.0, MAX_WIDTH)
         for k, v in (("cloud_index", r), ("class_scores", scores), ("predicted_class", pred),
@@ -217,8 +238,11 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
         centre, scale = clouds["centre"][r].astype(np.float64), float(clouds["scale"][r])
         for rank, p in enumerate(np.argsort(-smooth, kind="stable")[: cfg.top_k]):
             q = quat[p] * (1 if quat[p][0] >= 0 else -1)
+            # The grasp centre: the point moved by the predicted offset along the approach.
+            approach = quat_to_matrix(q.astype(np.float64))[:, 0]
+            at = item["points"][p].astype(np.float64) * scale + centre - offset[p] * approach
             for k, v in (("cloud_index", r), ("rank", rank),
-                         ("position", item["points"][p] * scale + centre), ("quaternion", q),
+                         ("position", at), ("quaternion", q),
                          ("width", width[p]), ("score", smooth[p])):
                 grasps[k].append(v)
     from grasp_bench.data.schema import PREDICTION_GROUPS
@@ -230,8 +254,7 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
         "format": "grasp_bench-predictions", "schema_version": SCHEMA_VERSION,
         "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
         "dataset_content_hash": attrs["content_hash"], "split": split,
-        "model": "graspcaps" if net.capsules else "ablated",
-        "grasp_bench_version": __version__})
+        "model": net.name, "grasp_bench_version": __version__})
     n = max(len(plain), 1)
     return path, {"split": split, "clouds": len(plain),
                   "classification_accuracy": round(correct / n, 4),
@@ -244,8 +267,8 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
     """Train (or load ``checkpoint``), predict ``split`` and report; what `grasp-bench
     baseline` calls. ``seed`` replaces the preset's training seed (leaderboard entries are
     means over several); it names the checkpoint and predictions files."""
-    if model not in ("graspcaps", "ablated"):
-        raise ConfigError(f"unknown model {model!r}; graspcaps or ablated")
+    if model not in MODELS:
+        raise ConfigError(f"unknown model {model!r}; valid: {', '.join(MODELS)}")
     if device.startswith("cuda") and not torch.cuda.is_available():
         raise GraspBenchError("--device cuda asked for, but torch sees no CUDA device")
     cfg = load_preset(preset)
@@ -256,7 +279,7 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
         net, _ = load_checkpoint(checkpoint, dataset, force)
         record: dict[str, Any] = {"checkpoint": str(checkpoint)}
     else:
-        net, record = train(dataset, cfg, model == "graspcaps", device)
+        net, record = train(dataset, cfg, model, device)
         ckpt = save_checkpoint(out / f"{model}-{preset}-seed{cfg.seed}.pt", net, cfg, dataset,
                                record)
         record["checkpoint"] = str(ckpt)
@@ -275,3 +298,13 @@ def graspcaps(**kwargs: Any) -> dict[str, Any]:
 def ablated(**kwargs: Any) -> dict[str, Any]:
     """The ablated network (entry point ``grasp_bench.baselines: ablated``)."""
     return run("ablated", **kwargs)
+
+
+def graspcaps_pointwise(**kwargs: Any) -> dict[str, Any]:
+    """GraspCaps with per-point heads (entry point ``graspcaps-pointwise``)."""
+    return run("graspcaps-pointwise", **kwargs)
+
+
+def ablated_pointwise(**kwargs: Any) -> dict[str, Any]:
+    """The ablated network with per-point heads (entry point ``ablated-pointwise``)."""
+    return run("ablated-pointwise", **kwargs)
