@@ -61,6 +61,21 @@ def test_tiny_training_learns_and_predicts(trained, tiny_dataset, model):
     assert (arrays["grasps"]["rank"] == 0).sum() == 16
     q = arrays["grasps"]["quaternion"]
     assert np.allclose(np.linalg.norm(q, axis=1), 1, atol=1e-5) and (q[:, 0] >= 0).all()
+    # Learning curves beside the checkpoint: one row an epoch of both stages, the training
+    # terms and the held-out clouds' terms and accuracy; and their picture.
+    import json
+    from pathlib import Path
+
+    from PIL import Image
+
+    ckpt = Path(r["checkpoint"])
+    curves = json.loads(ckpt.with_name(ckpt.stem + ".curves.json").read_text())
+    assert len(curves) == len(r["stage1_loss"]) + len(r["stage2_loss"])
+    assert [c["train"]["loss"] for c in curves] == pytest.approx(
+        r["stage1_loss"] + r["stage2_loss"])
+    assert all(0 <= c["held_out"]["accuracy"] <= 1 and c["held_out"]["loss"] > 0
+               for c in curves)
+    assert Image.open(r["curves_png"]).size[0] > 500
 
 
 def test_checkpoint_reloads_and_refuses_another_dataset(trained, tiny_dataset, tmp_path):

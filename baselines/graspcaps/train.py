@@ -12,6 +12,7 @@ were trained on: another dataset is refused unless forced.
 from __future__ import annotations
 
 import dataclasses
+import json
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -70,11 +71,42 @@ def _loader(ds: GraspDataset, batch: int, shuffle: bool, seed: int) -> Any:
                                        generator=g, drop_last=False)
 
 
+#: Learning curves: the clouds of the dataset's test split a curve is measured on, at most
+#: (seeded). Only watched: no choice (epochs, early stopping) is made from them.
+CURVE_CLOUDS = 48
+
+
+@torch.no_grad()
+def _measure(net: GraspNet, loader: Any, device: str) -> dict[str, float]:
+    """Mean loss terms and classification accuracy over ``loader`` in eval mode, the
+    network's train/eval state restored after."""
+    modes = {m: m.training for m in net.modules()}
+    net.eval()
+    sums: dict[str, float] = {}
+    correct, n = 0, 0
+    for batch in loader:
+        batch = {k: v.to(device) for k, v in batch.items()}
+        out = net(batch["points"], batch["class_id"])
+        for k, v in total_loss(out, batch, net.capsules).items():
+            sums[k] = sums.get(k, 0.0) + float(v) * len(batch["points"])
+        correct += int((out["class_scores"].argmax(dim=1) == batch["class_id"]).sum())
+        n += len(batch["points"])
+    for m, training in modes.items():
+        m.train(training)
+    out_terms = {k: v / max(n, 1) for k, v in sums.items()}
+    out_terms["accuracy"] = correct / max(n, 1)
+    return out_terms
+
+
 def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc: str,
-            history: list[float]) -> None:
+            history: list[float], curves: list[dict[str, Any]] | None = None,
+            watch: Any = None) -> None:
+    """Train ``epochs`` epochs; ``history`` gets each epoch's mean loss, ``curves`` (if
+    given) each epoch's mean training terms and, on ``watch``, held-out terms and accuracy."""
     use_amp = device.startswith("cuda")
-    for _ in progress(range(epochs), desc=desc):
-        total, n = 0.0, 0
+    for epoch in progress(range(epochs), desc=desc):
+        sums: dict[str, float] = {}
+        n = 0
         for batch in loader:
             batch = {k: v.to(device) for k, v in batch.items()}
             with torch.autocast("cuda", enabled=use_amp):
@@ -83,9 +115,51 @@ def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc
             opt.zero_grad()
             terms["loss"].backward()
             opt.step()
-            total += terms["loss"].item() * len(batch["points"])
+            for k, v in terms.items():
+                sums[k] = sums.get(k, 0.0) + v.item() * len(batch["points"])
             n += len(batch["points"])
-        history.append(total / max(n, 1))
+        history.append(sums.get("loss", 0.0) / max(n, 1))
+        if curves is not None:
+            row: dict[str, Any] = {"stage": desc, "epoch": epoch + 1,
+                                   "train": {k: v / max(n, 1) for k, v in sums.items()}}
+            if watch is not None:
+                row["held_out"] = _measure(net, watch, device)
+            curves.append(row)
+
+
+def curves_plot(curves: list[dict[str, Any]], out: str | Path, title: str = "") -> Path:
+    """A PNG of the learning curves: loss per epoch (training and held out, both stages one
+    after the other) and held-out classification accuracy."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from grasp_bench.world.render import save_figure
+
+    x = np.arange(1, len(curves) + 1)
+    fig, (ax, acc) = plt.subplots(1, 2, figsize=(9, 3.6), dpi=110)
+    for key, style in (("loss", "-"), ("class", "--"), ("quality", ":"), ("grasp", "-.")):
+        ax.plot(x, [c["train"].get(key, np.nan) for c in curves], style, color="tab:blue",
+                label=f"train {key}")
+        if any("held_out" in c for c in curves):
+            ax.plot(x, [c.get("held_out", {}).get(key, np.nan) for c in curves], style,
+                    color="tab:orange", label=f"held-out {key}")
+    stage2 = [i for i, c in enumerate(curves) if c["stage"] != curves[0]["stage"]]
+    for a in (ax, acc):
+        if stage2:
+            a.axvline(stage2[0] + 0.5, color="0.6", lw=1)
+        a.set_xlabel("epoch (stage 1, then stage 2 right of the line)")
+    ax.set_yscale("log")
+    ax.set_ylabel("loss")
+    ax.legend(fontsize=6, ncol=2)
+    acc.plot(x, [c.get("held_out", {}).get("accuracy", np.nan) for c in curves], "o-",
+             color="tab:orange", ms=3)
+    acc.set_ylim(0, 1)
+    acc.set_ylabel("held-out classification accuracy")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    return save_figure(fig, out)
 
 
 MODELS = ("graspcaps", "ablated", "graspcaps-pointwise", "ablated-pointwise")
@@ -112,10 +186,12 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
         raise GraspBenchError(f"{dataset}: no train clouds")
     history1: list[float] = []
     history2: list[float] = []
+    curves: list[dict[str, Any]] = []
+    watch = _watch_loader(dataset, cfg)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     net.train()
     _epochs(net, _loader(recog, cfg.batch, True, cfg.seed), opt, cfg.stage1_epochs, device,
-            "stage 1", history1)
+            "stage 1", history1, curves, watch)
     # Stage 2: features and capsules frozen (batch-norm statistics too), heads trained.
     frozen = [net.features] + ([net.caps] if capsules else [net.classifier])
     for m in frozen:
@@ -127,10 +203,21 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     opt = torch.optim.Adam(heads, lr=cfg.lr)
     if len(grasping):
         _epochs(net, _loader(grasping, cfg.batch, True, cfg.seed + 1), opt, cfg.stage2_epochs,
-                device, "stage 2", history2)
+                device, "stage 2", history2, curves, watch)
     net.eval()
     return net, {"stage1_loss": history1, "stage2_loss": history2,
-                 "train_s": round(time.perf_counter() - t0, 1)}
+                 "train_s": round(time.perf_counter() - t0, 1), "curves": curves}
+
+
+def _watch_loader(dataset: str | Path, cfg: TrainConfig) -> Any:
+    """The held-out clouds the learning curves are measured on (CURVE_CLOUDS of the test
+    split, seeded), or None when the dataset has no test split."""
+    test = GraspDataset(dataset, "test")
+    if len(test) == 0:
+        return None
+    pick = np.sort(np.random.default_rng(cfg.seed).permutation(len(test))[:CURVE_CLOUDS])
+    return torch.utils.data.DataLoader(torch.utils.data.Subset(test, pick.tolist()),  # type: ignore[arg-type]
+                                       batch_size=cfg.batch, shuffle=False)
 
 
 def save_checkpoint(path: str | Path, net: GraspNet, cfg: TrainConfig, dataset: str | Path,
@@ -141,7 +228,7 @@ def save_checkpoint(path: str | Path, net: GraspNet, cfg: TrainConfig, dataset: 
             "dataset_content_hash": attrs["content_hash"],
             "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
             "net": dataclasses.asdict(cfg.net), "grasp_bench_version": __version__,
-            "record": {k: v for k, v in record.items() if k != "history"}}
+            "record": {k: v for k, v in record.items() if k not in ("history", "curves")}}
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     part = path.with_name(path.name + ".part")
@@ -283,6 +370,15 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
         ckpt = save_checkpoint(out / f"{model}-{preset}-seed{cfg.seed}.pt", net, cfg, dataset,
                                record)
         record["checkpoint"] = str(ckpt)
+        # The learning curves beside the checkpoint: JSON, and a PNG a person reads.
+        from grasp_bench.files import write_atomic
+
+        curves = record.pop("curves")
+        stem = ckpt.with_suffix("")
+        write_atomic(stem.with_name(stem.name + ".curves.json"), json.dumps(curves, indent=1))
+        record["curves_png"] = str(curves_plot(
+            curves, stem.with_name(stem.name + ".curves.png"),
+            f"{model} {preset} seed {cfg.seed}: loss terms and held-out accuracy per epoch"))
     path, scores = predict(net, dataset, split, cfg,
                            out / f"predictions-{model}-{split}-seed{cfg.seed}.h5", device)
     parameters = sum(p.numel() for p in net.parameters())
