@@ -138,3 +138,24 @@ def test_predicted_grasps_are_placed_by_the_predicted_offset(trained, tiny_datas
         rel = pts - pos
         perp = np.linalg.norm(rel - (rel @ ax)[:, None] * ax, axis=1)
         assert perp.min() < 1e-5
+
+
+def test_the_robot_skips_grasps_under_the_table_or_inside_the_cloud():
+    from baselines.graspcaps.train import feasible
+    from grasp_bench.world.gripper import GripperConfig
+
+    g = GripperConfig()
+    # A 4 cm cube of points on the table, and grasps straight down (x = -z, closing along y).
+    rng = np.random.default_rng(0)
+    cube = rng.uniform([-0.02, -0.02, 0.0], [0.02, 0.02, 0.04], (500, 3))
+    from grasp_bench.transforms import matrix_to_quat, quat_to_matrix
+
+    # Approach x = -z, closing y = +y.
+    down = matrix_to_quat(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]))[None]
+    assert np.allclose(quat_to_matrix(down)[0][:, 0], [0, 0, -1])
+    clear = np.array([[0.0, 0.0, g.pad_length / 2 + 0.01]])  # pads around the cube, above
+    below = np.array([[0.0, 0.0, g.pad_length / 2 - 0.01]])  # fingertips 1 cm under the table
+    narrow = np.array([0.02])  # fingers 2 cm apart: inside a 4 cm cube
+    assert feasible(cube, clear, down, np.array([0.08])).tolist() == [True]
+    assert feasible(cube, below, down, np.array([0.08])).tolist() == [False]
+    assert feasible(cube, clear, down, narrow).tolist() == [False]

@@ -52,6 +52,11 @@ class TrainConfig:
     #: Gaussian sigma of the smoothing, in normalised units (the cloud spans [-1, 1]).
     smooth_sigma: float = 0.1
     top_k: int = 5
+    #: Grasp selection a robot would make: the ``candidates`` best points by smoothed
+    #: predicted fitness are tried in that order, and a grasp whose gripper would pass under
+    #: the table (z = 0) or start with cloud points inside its boxes is skipped (kept only to
+    #: fill the top_k if too few are left). 0 turns it off (the best points, as they are).
+    candidates: int = 64
 
 
 def load_preset(name: str) -> TrainConfig:
@@ -278,6 +283,26 @@ def smooth_fitness(points: np.ndarray, fitness: np.ndarray, k: int, sigma: float
     return (w * fitness[idx]).sum(axis=1) / w.sum(axis=1)
 
 
+def feasible(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
+             width: np.ndarray, tolerance: float = 0.001) -> np.ndarray:
+    """Which grasps (g) a robot would try on a cloud (n, 3), world frame: no gripper box
+    corner under the table (z = 0, less ``tolerance``) and no cloud point inside a box (its
+    pads, fingers or palm, shrunk by ``tolerance``)."""
+    from grasp_bench.world.gripper import GripperConfig, box_corners, world_boxes
+
+    centres, rot, half = world_boxes(position, quaternion, width, GripperConfig())
+    above = box_corners(centres, rot, half)[..., 2].min(axis=(-1, -2)) >= -tolerance
+    pts = np.asarray(points, dtype=np.float64)
+    free = np.ones(len(position), dtype=bool)
+    for b in range(centres.shape[1]):
+        rel = pts[None, :, :] - centres[:, b, None, :]  # (g, n, 3)
+        local = np.einsum("gnk,gkj->gnj", rel, rot)  # coordinates in the grasp frame
+        inside = (np.abs(local) < half[:, b, None, :] - tolerance).all(axis=-1)
+        free &= ~inside.any(axis=1)
+    out: np.ndarray = above & free
+    return out
+
+
 @torch.no_grad()
 def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, out: str | Path,
             device: str = "cpu") -> tuple[Path, dict[str, Any]]:
@@ -299,7 +324,7 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
                                                   "point_width", "point_fitness")}
     grasps: dict[str, list[Any]] = {k: [] for k in ("cloud_index", "rank", "position",
                                                    "quaternion", "width", "score")}
-    correct, fit_err = 0, []
+    correct, fit_err, skipped = 0, [], 0
     for i in range(len(plain)):
         item = plain[i]
         pts = torch.as_tensor(item["points"])[None].to(device)
@@ -323,14 +348,22 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
                      ("point_fitness", quality)):
             rows[k].append(v)
         centre, scale = clouds["centre"][r].astype(np.float64), float(clouds["scale"][r])
-        for rank, p in enumerate(np.argsort(-smooth, kind="stable")[: cfg.top_k]):
-            q = quat[p] * (1 if quat[p][0] >= 0 else -1)
-            # The grasp centre: the point moved by the predicted offset along the approach.
-            approach = quat_to_matrix(q.astype(np.float64))[:, 0]
-            at = item["points"][p].astype(np.float64) * scale + centre - offset[p] * approach
-            for k, v in (("cloud_index", r), ("rank", rank),
-                         ("position", at), ("quaternion", q),
-                         ("width", width[p]), ("score", smooth[p])):
+        world = item["points"].astype(np.float64) * scale + centre
+        order = np.argsort(-smooth, kind="stable")[: max(cfg.candidates, cfg.top_k)]
+        q = quat[order].astype(np.float64)
+        q = q * np.where(q[:, :1] >= 0, 1.0, -1.0)
+        # The grasp centre: the point moved by the predicted offset along the approach.
+        at = world[order] - offset[order, None] * quat_to_matrix(q)[:, :, 0]
+        if cfg.candidates:
+            ok = feasible(world, at, q, width[order])
+            chosen = np.concatenate([np.flatnonzero(ok), np.flatnonzero(~ok)])[: cfg.top_k]
+            skipped += int(np.argmax(ok)) if ok.any() else len(ok)
+        else:
+            chosen = np.arange(min(cfg.top_k, len(order)))
+        for rank, c in enumerate(chosen):
+            p = order[c]
+            for k, v in (("cloud_index", r), ("rank", rank), ("position", at[c]),
+                         ("quaternion", q[c]), ("width", width[p]), ("score", smooth[p])):
                 grasps[k].append(v)
     from grasp_bench.data.schema import PREDICTION_GROUPS
 
@@ -345,7 +378,8 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
     n = max(len(plain), 1)
     return path, {"split": split, "clouds": len(plain),
                   "classification_accuracy": round(correct / n, 4),
-                  "fitness_accuracy": round(1 - float(np.mean(fit_err)), 4) if fit_err else None}
+                  "fitness_accuracy": round(1 - float(np.mean(fit_err)), 4) if fit_err else None,
+                  "skipped_per_cloud": round(skipped / n, 2)}
 
 
 def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: str = "cpu",
