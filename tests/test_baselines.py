@@ -159,3 +159,39 @@ def test_the_robot_skips_grasps_under_the_table_or_inside_the_cloud():
     assert feasible(cube, clear, down, np.array([0.08])).tolist() == [True]
     assert feasible(cube, below, down, np.array([0.08])).tolist() == [False]
     assert feasible(cube, clear, down, narrow).tolist() == [False]
+
+
+@pytest.mark.parametrize("model", ["graspcaps", "graspcaps-pointwise"])
+def test_the_thesis_preset_takes_a_step_of_each_stage_at_full_width(tiny_dataset, model):
+    """The GPU preset is known to work before anyone spends a GPU on it: at the thesis' full
+    widths, one Adam step of stage 1 (everything) and one of stage 2 (features and capsules
+    frozen) on a batch of 2 clouds, on CPU; the loss is finite and the right parameters move."""
+    from baselines.graspcaps.loss import total_loss
+    from baselines.graspcaps.train import load_preset, net_for
+    from grasp_bench.data.dataset import GraspDataset
+
+    cfg = load_preset("thesis")
+    assert cfg.net.emb == 1024 and cfg.net.k == 20 and cfg.net.channels == (64, 64, 128, 256)
+    torch.manual_seed(0)
+    net = net_for(model, cfg.net)
+    ds = GraspDataset(tiny_dataset[0], "train", grasping_only=True)
+    batch = next(iter(torch.utils.data.DataLoader(ds, batch_size=2)))
+    kept: list[torch.Tensor] = []
+    for stage in (1, 2):
+        if stage == 2:
+            for m in (net.features, net.caps):
+                m.eval()
+                for p in m.parameters():
+                    p.requires_grad_(False)
+            kept = [p.detach().clone() for p in net.features.parameters()]
+        params = [p for p in net.parameters() if p.requires_grad]
+        before = [p.detach().clone() for p in params]
+        opt = torch.optim.Adam(params, lr=cfg.lr)
+        loss = total_loss(net(batch["points"], batch["class_id"]), batch, True)["loss"]
+        assert torch.isfinite(loss)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        assert any(not torch.equal(a, p) for a, p in zip(before, params, strict=True))
+    # Stage 2 moved the heads only.
+    assert all(torch.equal(a, p) for a, p in zip(kept, net.features.parameters(), strict=True))
