@@ -98,10 +98,7 @@ def add_grasps(grasps: dict[str, list[Any]], row: int, lab: dict[str, np.ndarray
                        ("quaternion", "quaternion"), ("width", "width"),
                        ("fitness", "fitness"), ("terms", "factors")):
         grasps[field].extend(lab[prefix + key])
-    # Physics is the referee: a collision-free grasp that held in every execution of its
-    # verification is a label whatever its fitness (data/jobs.verify_candidates).
-    kept = np.asarray(lab[prefix + "kept"], bool) | (
-        (np.asarray(robust) >= 1.0) & ~np.asarray(lab[prefix + "colliding"], bool))
+    kept = labels_kept(lab[prefix + "kept"], robust, lab[prefix + "colliding"])
     grasps["kept"].extend(kept)
     grasps["collision_free"].extend(~lab[prefix + "colliding"])
     grasps["physics"].extend(physics)
@@ -111,6 +108,16 @@ def add_grasps(grasps: dict[str, list[Any]], row: int, lab: dict[str, np.ndarray
         np.arange(n))
     grasps["rank"].extend(rank)
     return n
+
+
+def labels_kept(kept: np.ndarray, robust: np.ndarray | float, colliding: np.ndarray
+                ) -> np.ndarray:
+    """Which grasps are labels: the labeller's (fitness at or above its threshold), and, since
+    physics is the referee, every collision-free grasp that held in all executions of its
+    verification (``robust`` 1), whatever its fitness (data/jobs.verify_candidates)."""
+    out: np.ndarray = np.asarray(kept, bool) | (
+        (np.asarray(robust) >= 1.0) & ~np.asarray(colliding, bool))
+    return out
 
 
 def label_order(fitness: np.ndarray, robust: np.ndarray, kept: np.ndarray | None = None

@@ -134,7 +134,7 @@ def verify_candidates(lab: dict[str, np.ndarray], n: int) -> np.ndarray:
     from a person's start (labelling/starts.py), kept or not, taken in turn, so that fitness,
     which ranks physics poorly within kept grasps, does not keep a person's starts from being
     tried. A person's start that holds in every execution becomes a label whatever its
-    fitness (data/assemble.add_grasps), so that the best label is always one of the per-point
+    fitness (data/assemble.labels_kept), so that the best label is always one of the per-point
     targets of data/dataset.py."""
     order = np.argsort(-lab["fitness"], kind="stable")
     seeded = np.asarray(lab.get("seeded", np.zeros(len(lab["fitness"]), bool)), bool)[order]

@@ -49,8 +49,8 @@ class GenerateConfig:
     #: fraction held). The seed is keyed by the grasp's identity (object, capture, row).
     robust_k: int = 5
     #: Physics picks each labelled cloud's best grasp: up to verify_candidates grasps a cloud
-    #: are executed robust_k times each (as above), its kept grasps in fitness order,
-    #: stopping at the first that holds in every execution;
+    #: are executed robust_k times each (as above), in the order of
+    #: data/jobs.verify_candidates, stopping at the first that holds in every execution;
     #: the cloud's grasps are then ranked by verified robust success, then fitness
     #: (``grasps/rank``; data/assemble.label_order). 0: no verification, rank by fitness.
     verify_candidates: int = 0

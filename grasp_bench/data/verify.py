@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from grasp_bench.data.assemble import labels_kept
 from grasp_bench.data.jobs import capture_job, job_file, job_id, label_job, load_job
 from grasp_bench.logs import progress
 
@@ -52,8 +53,7 @@ def verify(catalogue: Catalogue, path: str | Path, samples: int, seed: int = 0
                 # kept: the labeller's, or held in every execution (the stored physics,
                 # which this check does not re-run; data/assemble.add_grasps).
                 robust = gr["physics_robust"][s:s + n] if n == len(lab["kept"]) else 0.0
-                lab = {**lab, "kept": np.asarray(lab["kept"], bool) | (
-                    (robust >= 1.0) & ~np.asarray(lab["colliding"], bool))}
+                lab = {**lab, "kept": labels_kept(lab["kept"], robust, lab["colliding"])}
                 for f, k in (("position", "position"), ("quaternion", "quaternion"),
                              ("width", "width"), ("fitness", "fitness"), ("terms", "factors"),
                              ("kept", "kept")):

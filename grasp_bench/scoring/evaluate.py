@@ -7,7 +7,8 @@ What is measured, and what each number stands beside (scoring/metrics.py):
 - classification accuracy, per class, the confusion matrix;
 - at the points a grasp was annealed on, the thesis' fitness accuracy 1 - |y - y^|, beside
   the best constant's accuracy on the same points and the skill 1 - MAE / MAE(constant), and
-  the ROC AUC of the predicted fitness for kept against dropped grasps (a ranking a constant
+  the ROC AUC of the predicted fitness for grasps at or above the labeller's threshold
+  against those below (a ranking a constant
   cannot win: 0.5);
 - at the kept grasps' points, the symmetric rotation error, beside the error of the best
   single rotation for the whole split and the skill against it;
@@ -182,7 +183,6 @@ class Evaluator:
         clouds = self.arrays["clouds"]
         y_true: list[np.ndarray] = []
         y_pred: list[np.ndarray] = []
-        kept_all: list[np.ndarray] = []
         q_true: list[np.ndarray] = []
         q_pred: list[np.ndarray] = []
         for j in order:
@@ -201,7 +201,6 @@ class Evaluator:
             kept = gr["kept"][sel]
             y_true.append(t)
             y_pred.append(f.astype(np.float64))
-            kept_all.append(kept)
             per_cloud[r]["fitness_mae"] = round(float(np.abs(t - f).mean()), 5)
             if kept.any():
                 qt = gr["quaternion"][sel][kept].astype(np.float64)
@@ -216,7 +215,7 @@ class Evaluator:
                                "rotation_error_deg": None, "rotation_points": 0,
                                "rotation_constant_deg": None, "rotation_skill": None}
         if y_true:
-            t, f, kept = np.concatenate(y_true), np.concatenate(y_pred), np.concatenate(kept_all)
+            t, f = np.concatenate(y_true), np.concatenate(y_pred)
             mae = float(np.abs(t - f).mean())
             c, c_mae = M.best_constant_mae(t)
             sk = M.skill(mae, c_mae)
