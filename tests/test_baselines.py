@@ -74,7 +74,7 @@ def test_tiny_training_learns_and_predicts(trained, tiny_dataset, model):
     assert [c["train"]["loss"] for c in curves] == pytest.approx(
         r["stage1_loss"] + r["stage2_loss"])
     assert all(0 <= c["held_out"]["accuracy"] <= 1 and c["held_out"]["loss"] > 0
-               for c in curves)
+               and 0 <= c["held_out"]["rotation_deg"] <= 180 for c in curves)
     assert Image.open(r["curves_png"]).size[0] > 500
 
 
@@ -118,6 +118,8 @@ def test_pointwise_heads_follow_the_points_and_the_thesis_heads_do_not(capsules)
         net = GraspNet(cfg, capsules=capsules, pointwise=pointwise).double().eval()
         a, b = net(x), net(x[:, perm])
         assert torch.allclose(a["class_scores"], b["class_scores"], atol=1e-9)
+        # The votes' shortcut gives the forward pass' class scores.
+        assert torch.allclose(net.classify(x), a["class_scores"], atol=1e-12)
         follows = all(torch.allclose(a[k][:, perm], b[k], atol=1e-9)
                       for k in ("quaternion", "quality", "width", "offset"))
         assert follows == pointwise
@@ -195,3 +197,45 @@ def test_the_thesis_preset_takes_a_step_of_each_stage_at_full_width(tiny_dataset
         assert any(not torch.equal(a, p) for a, p in zip(before, params, strict=True))
     # Stage 2 moved the heads only.
     assert all(torch.equal(a, p) for a, p in zip(kept, net.features.parameters(), strict=True))
+
+
+def test_canonical_yaw_turns_the_outputs_with_the_cloud():
+    """With ``canonical_yaw`` the network reads the cloud in its principal-axes frame: a
+    cloud turned about z gives the same qualities, widths and offsets, and its rotations
+    (and reconstruction) turned by the same angle."""
+    from baselines.graspcaps.model import (
+        GraspNet,
+        NetConfig,
+        quat_turn_about_z,
+        turn_about_z,
+        yaw_frame,
+    )
+    from grasp_bench.transforms import quat_to_matrix
+
+    torch.manual_seed(0)
+    cfg = NetConfig(points=64, k=8, channels=(8, 8, 16, 16), emb=32, fc=16, class_dim=8,
+                    head_hidden=(16, 32), canonical_yaw=True)
+    # An elongated cloud whose long axis lies 30 degrees from x.
+    x = torch.randn(1, 64, 3, dtype=torch.float64) * torch.tensor([0.6, 0.15, 0.1],
+                                                                  dtype=torch.float64)
+    x = turn_about_z(x, torch.tensor([0.5236], dtype=torch.float64))
+    assert float(yaw_frame(x)[0]) == pytest.approx(0.5236, abs=0.1)
+    turn = torch.tensor([0.4], dtype=torch.float64)
+    for pointwise in (True, False):
+        net = GraspNet(cfg, pointwise=pointwise).double().eval()
+        a, b = net(x), net(turn_about_z(x, turn))
+        for key in ("class_scores", "quality", "width", "offset"):
+            assert torch.allclose(a[key], b[key], atol=1e-9), key
+        assert torch.allclose(b["recon"], turn_about_z(a["recon"], turn), atol=1e-9)
+        turned = quat_turn_about_z(a["quaternion"], turn)
+        assert torch.allclose(b["quaternion"], turned, atol=1e-9)
+    # quat_turn_about_z is the world turn: its matrices are Rz @ R.
+    rz = np.array([[np.cos(0.4), -np.sin(0.4), 0], [np.sin(0.4), np.cos(0.4), 0], [0, 0, 1]])
+    q = a["quaternion"][0, :5].detach().numpy()
+    assert np.allclose(quat_to_matrix(turned[0, :5].detach().numpy()), rz @ quat_to_matrix(q),
+                       atol=1e-9)
+    # Without it the network's rotations do not turn with the cloud.
+    plain = GraspNet(NetConfig(**{**cfg.__dict__, "canonical_yaw": False}),
+                     pointwise=True).double().eval()
+    assert not torch.allclose(plain(turn_about_z(x, turn))["quaternion"],
+                              quat_turn_about_z(plain(x)["quaternion"], turn), atol=1e-3)

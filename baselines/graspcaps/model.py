@@ -32,7 +32,13 @@ replaces the quaternion, quality, width and offset heads by one shared point-wis
 convolutions, as DGCNN's segmentation network) over each point's own EdgeConv features
 concatenated with the heads' global input (the masked capsules, or the 1024-vector): permuting
 the input points permutes its outputs. The reconstruction head stays global (it regularises the
-capsules; a cloud's shape has no point order to keep).
+capsules; a cloud's shape has no point order to keep). Feeding the per-point heads the
+max-pooled vector as well (DGCNN segmentation's global feature) was tried and measured worse
+(the cpu preset's notes).
+
+``canonical_yaw`` (ours, the cpu preset): the cloud is turned about z to its principal axes
+before the network and the rotations it predicts are turned back (``yaw_frame``); qualities,
+widths and offsets do not depend on the turn.
 """
 
 from __future__ import annotations
@@ -59,6 +65,42 @@ class NetConfig:
     class_dim: int = 30
     routing: int = 3
     head_hidden: tuple[int, int] = (512, 1024)
+    #: Turn each cloud about the vertical axis to its principal axes before the network and
+    #: the predicted rotations (and reconstruction) back after (ours; off in the thesis
+    #: preset). See ``yaw_frame``.
+    canonical_yaw: bool = False
+
+
+def yaw_frame(points: torch.Tensor) -> torch.Tensor:
+    """Each cloud's yaw (b,): the angle about z of the long principal axis of its points'
+    x, y (closed form of the 2 x 2 covariance's eigenvector, in (-pi/2, pi/2]).
+
+    Why: grasps are mostly set across an object's narrow axis, and the augmentation turns the
+    clouds about z, so in the world frame the labels' rotations follow each cloud's yaw. On
+    the kept grasps of the thesis dataset's test split the best single rotation is 50.3
+    degrees from them in the world frame and 33.7 in this frame: a network that predicts in
+    it starts from what the heuristic's rule gets (33.8), rather than having to learn yaw
+    equivariance. A long axis is a line, not an arrow: clouds whose yaw lies near +-90 degrees
+    can be turned either way (a half turn apart), which the network sees as two poses.
+    """
+    xy = points[..., :2] - points[..., :2].mean(dim=1, keepdim=True)
+    cxx, cyy = (xy[..., 0] ** 2).mean(1), (xy[..., 1] ** 2).mean(1)
+    cxy = (xy[..., 0] * xy[..., 1]).mean(1)
+    return 0.5 * torch.atan2(2 * cxy, cxx - cyy)
+
+
+def turn_about_z(x: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    """Points or vectors (b, n, 3) turned by yaw (b,) about z."""
+    c, s = torch.cos(yaw)[:, None], torch.sin(yaw)[:, None]
+    return torch.stack([c * x[..., 0] - s * x[..., 1], s * x[..., 0] + c * x[..., 1],
+                        x[..., 2]], dim=-1)
+
+
+def quat_turn_about_z(q: torch.Tensor, yaw: torch.Tensor) -> torch.Tensor:
+    """Quaternions (b, n, 4), w first, premultiplied by the turn of yaw (b,) about z."""
+    c, s = torch.cos(yaw / 2)[:, None], torch.sin(yaw / 2)[:, None]
+    w, x, y, z = q.unbind(-1)
+    return torch.stack([c * w - s * z, c * x - s * y, c * y + s * x, c * z + s * w], dim=-1)
 
 
 class Features(nn.Module):
@@ -181,9 +223,25 @@ class GraspNet(nn.Module):
         return ("graspcaps" if self.capsules else "ablated") + (
             "-pointwise" if self.pointwise else "")
 
+    def _input(self, points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """The points the network reads, and the yaw they were turned by (or None)."""
+        if not self.cfg.canonical_yaw:
+            return points, None
+        with torch.no_grad():
+            yaw = yaw_frame(points.float()).to(points.dtype)
+        return turn_about_z(points, -yaw), yaw
+
+    def classify(self, points: torch.Tensor) -> torch.Tensor:
+        """The class scores (b, 8) alone, without the heads (prediction's votes)."""
+        feat, _ = self.features(self._input(points)[0].transpose(1, 2))
+        out: torch.Tensor = (self.caps(feat).norm(dim=-1) if self.capsules
+                             else self.classifier(feat))
+        return out
+
     def forward(self, points: torch.Tensor, labels: torch.Tensor | None = None
                 ) -> dict[str, torch.Tensor]:
         """points (b, n, 3) normalised; ``labels`` (b,) picks the kept capsule in training."""
+        points, yaw = self._input(points)
         feat, local = self.features(points.transpose(1, 2))
         if self.capsules:
             v = self.caps(feat)
@@ -204,7 +262,9 @@ class GraspNet(nn.Module):
             q = self.quat(head_in).view(b, n, 4)
             quality, width = self.quality(head_in), self.width(head_in)
             offset = self.offset(head_in)
-        return {"class_scores": scores, "recon": recon,
-                "quaternion": q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8),
+        q = q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8)
+        if yaw is not None:  # back to the frame the cloud came in
+            q, recon = quat_turn_about_z(q, yaw), turn_about_z(recon, yaw)
+        return {"class_scores": scores, "recon": recon, "quaternion": q,
                 "quality": torch.sigmoid(quality), "width": F.softplus(width),
                 "offset": offset}

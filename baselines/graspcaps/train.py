@@ -4,9 +4,10 @@ thesis' global heads or per-point ones (model.py), through grasp_bench's public 
 
 Two stages as the thesis: the whole network on the recognition set (train split), then the
 feature extractor and capsules frozen and the heads trained on the grasping set. Adam,
-deterministic seeds, mixed precision on CUDA. Checkpoints are plain state dicts with their
-metadata, loaded with ``weights_only=True``, and record the content hash of the dataset they
-were trained on: another dataset is refused unless forced.
+deterministic seeds; on CUDA mixed precision (bfloat16) and, where the preset asks,
+torch.compile. Checkpoints are plain state dicts with their metadata, loaded with
+``weights_only=True``, and record the content hash of the dataset they were trained on:
+another dataset is refused unless forced.
 """
 
 from __future__ import annotations
@@ -57,6 +58,12 @@ class TrainConfig:
     #: the table (z = 0) or start with cloud points inside its boxes is skipped (kept only to
     #: fill the top_k if too few are left). 0 turns it off (the best points, as they are).
     candidates: int = 64
+    #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
+    #: it: batch norm is in eval mode).
+    batch_predict: int = 32
+    #: torch.compile the training forward pass (CUDA only: on a CPU the compile costs more
+    #: than a cpu preset's whole run saves).
+    compile: bool = False
 
 
 def load_preset(name: str) -> TrainConfig:
@@ -83,12 +90,16 @@ CURVE_CLOUDS = 48
 
 @torch.no_grad()
 def _measure(net: GraspNet, loader: Any, device: str) -> dict[str, float]:
-    """Mean loss terms and classification accuracy over ``loader`` in eval mode, the
-    network's train/eval state restored after."""
+    """Mean loss terms, classification accuracy and the mean rotation error (degrees, the
+    scorer's symmetric angle) at the kept grasps over ``loader`` in eval mode, the network's
+    train/eval state restored after."""
+    from grasp_bench.scoring.metrics import symmetric_angle
+
     modes = {m: m.training for m in net.modules()}
     net.eval()
     sums: dict[str, float] = {}
     correct, n = 0, 0
+    angles: list[np.ndarray] = []
     for batch in loader:
         batch = {k: v.to(device) for k, v in batch.items()}
         out = net(batch["points"], batch["class_id"])
@@ -96,26 +107,35 @@ def _measure(net: GraspNet, loader: Any, device: str) -> dict[str, float]:
             sums[k] = sums.get(k, 0.0) + float(v) * len(batch["points"])
         correct += int((out["class_scores"].argmax(dim=1) == batch["class_id"]).sum())
         n += len(batch["points"])
+        kept = batch["labelled"]
+        angles.append(symmetric_angle(out["quaternion"][kept].float().cpu().numpy(),
+                                      batch["quaternion"][kept].float().cpu().numpy()))
     for m, training in modes.items():
         m.train(training)
     out_terms = {k: v / max(n, 1) for k, v in sums.items()}
     out_terms["accuracy"] = correct / max(n, 1)
+    every = np.concatenate(angles) if angles else np.zeros(0)
+    if len(every):
+        out_terms["rotation_deg"] = float(np.degrees(every).mean())
     return out_terms
 
 
 def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc: str,
             history: list[float], curves: list[dict[str, Any]] | None = None,
-            watch: Any = None) -> None:
+            watch: Any = None, forward: Any = None) -> None:
     """Train ``epochs`` epochs; ``history`` gets each epoch's mean loss, ``curves`` (if
-    given) each epoch's mean training terms and, on ``watch``, held-out terms and accuracy."""
+    given) each epoch's mean training terms and, on ``watch``, held-out terms and accuracy.
+    ``forward`` is the callable run on a batch (``net``, or its torch.compile'd form)."""
     use_amp = device.startswith("cuda")
+    forward = net if forward is None else forward
     for epoch in progress(range(epochs), desc=desc):
         sums: dict[str, float] = {}
         n = 0
         for batch in loader:
             batch = {k: v.to(device) for k, v in batch.items()}
-            with torch.autocast("cuda", enabled=use_amp):
-                out = net(batch["points"], batch["class_id"])
+            # Mixed precision on CUDA in bfloat16: float32's range, so no loss scaling.
+            with torch.autocast("cuda", dtype=torch.bfloat16, enabled=use_amp):
+                out = forward(batch["points"], batch["class_id"])
                 terms = total_loss(out, batch, net.capsules)
             opt.zero_grad()
             terms["loss"].backward()
@@ -134,7 +154,7 @@ def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc
 
 def curves_plot(curves: list[dict[str, Any]], out: str | Path, title: str = "") -> Path:
     """A PNG of the learning curves: loss per epoch (training and held out, both stages one
-    after the other) and held-out classification accuracy."""
+    after the other), held-out classification accuracy and held-out rotation error."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -143,7 +163,7 @@ def curves_plot(curves: list[dict[str, Any]], out: str | Path, title: str = "") 
     from grasp_bench.world.render import save_figure
 
     x = np.arange(1, len(curves) + 1)
-    fig, (ax, acc) = plt.subplots(1, 2, figsize=(9, 3.6), dpi=110)
+    fig, (ax, acc, rot) = plt.subplots(1, 3, figsize=(12, 3.6), dpi=110)
     for key, style in (("loss", "-"), ("class", "--"), ("quality", ":"), ("grasp", "-.")):
         ax.plot(x, [c["train"].get(key, np.nan) for c in curves], style, color="tab:blue",
                 label=f"train {key}")
@@ -151,7 +171,7 @@ def curves_plot(curves: list[dict[str, Any]], out: str | Path, title: str = "") 
             ax.plot(x, [c.get("held_out", {}).get(key, np.nan) for c in curves], style,
                     color="tab:orange", label=f"held-out {key}")
     stage2 = [i for i, c in enumerate(curves) if c["stage"] != curves[0]["stage"]]
-    for a in (ax, acc):
+    for a in (ax, acc, rot):
         if stage2:
             a.axvline(stage2[0] + 0.5, color="0.6", lw=1)
         a.set_xlabel("epoch (stage 1, then stage 2 right of the line)")
@@ -162,6 +182,10 @@ def curves_plot(curves: list[dict[str, Any]], out: str | Path, title: str = "") 
              color="tab:orange", ms=3)
     acc.set_ylim(0, 1)
     acc.set_ylabel("held-out classification accuracy")
+    rot.plot(x, [c.get("held_out", {}).get("rotation_deg", np.nan) for c in curves], "o-",
+             color="tab:orange", ms=3)
+    rot.set_ylim(bottom=0)
+    rot.set_ylabel("held-out rotation error at kept grasps (deg)")
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     return save_figure(fig, out)
@@ -195,8 +219,9 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     watch = _watch_loader(dataset, cfg)
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     net.train()
+    forward = torch.compile(net) if cfg.compile and device.startswith("cuda") else net
     _epochs(net, _loader(recog, cfg.batch, True, cfg.seed), opt, cfg.stage1_epochs, device,
-            "stage 1", history1, curves, watch)
+            "stage 1", history1, curves, watch, forward)
     # Stage 2: features and capsules frozen (batch-norm statistics too), heads trained.
     frozen = [net.features] + ([net.caps] if capsules else [net.classifier])
     for m in frozen:
@@ -208,7 +233,7 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     opt = torch.optim.Adam(heads, lr=cfg.lr)
     if len(grasping):
         _epochs(net, _loader(grasping, cfg.batch, True, cfg.seed + 1), opt, cfg.stage2_epochs,
-                device, "stage 2", history2, curves, watch)
+                device, "stage 2", history2, curves, watch, forward)
     net.eval()
     return net, {"stage1_loss": history1, "stage2_loss": history2,
                  "train_s": round(time.perf_counter() - t0, 1), "curves": curves}
@@ -304,6 +329,25 @@ def feasible(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
 
 
 @torch.no_grad()
+def _forward_all(net: GraspNet, points: list[np.ndarray], batch: int, device: str,
+                 classify: bool = False) -> dict[str, np.ndarray]:
+    """The network's outputs for many clouds, ``batch`` at a time (eval mode: each cloud's
+    outputs do not depend on its batch-mates), as float32 arrays stacked over the clouds;
+    with ``classify`` the class scores alone (the heads are not run)."""
+    keys = ("class_scores",) if classify else ("class_scores", "quaternion", "quality",
+                                               "width", "offset")
+    parts: dict[str, list[np.ndarray]] = {k: [] for k in keys}
+    for s in range(0, len(points), batch):
+        x = torch.as_tensor(np.stack(points[s:s + batch])).to(device)
+        with torch.autocast("cuda", dtype=torch.bfloat16, enabled=device.startswith("cuda")):
+            o = {"class_scores": net.classify(x)} if classify else net(x)
+        for k in keys:
+            parts[k].append(o[k].float().cpu().numpy())
+    return {k: (np.concatenate(v) if v else np.zeros((0,), np.float32))
+            for k, v in parts.items()}
+
+
+@torch.no_grad()
 def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, out: str | Path,
             device: str = "cpu") -> tuple[Path, dict[str, Any]]:
     """Predictions for every cloud of ``split``, written as predictions.h5; returns the path
@@ -315,8 +359,17 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
     """
     net = net.to(device).eval()
     plain = GraspDataset(dataset, split, as_torch=False)
-    votes = [GraspDataset(dataset, split, augment=True, seed=cfg.seed + 100 + v,
-                          as_torch=False) for v in range(cfg.votes)]
+    items = [plain[i] for i in range(len(plain))]
+    outs = _forward_all(net, [it["points"] for it in items], cfg.batch_predict, device)
+    # The votes' classes (clouds, votes); each copy draws its augmentation from its own
+    # generator, cloud after cloud.
+    ballots = np.zeros((len(items), 0), dtype=np.int64)
+    for v in range(cfg.votes if items else 0):
+        copy = GraspDataset(dataset, split, augment=True, seed=cfg.seed + 100 + v,
+                            as_torch=False)
+        scores_v = _forward_all(net, [copy[i]["points"] for i in range(len(copy))],
+                                cfg.batch_predict, device, classify=True)["class_scores"]
+        ballots = np.column_stack([ballots, scores_v.argmax(axis=1)])
     arrays, attrs = read(dataset)
     clouds = arrays["clouds"]
     rows: dict[str, list[Any]] = {k: [] for k in ("cloud_index", "class_scores",
@@ -325,24 +378,20 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
     grasps: dict[str, list[Any]] = {k: [] for k in ("cloud_index", "rank", "position",
                                                    "quaternion", "width", "score")}
     correct, fit_err, skipped = 0, [], 0
-    for i in range(len(plain)):
-        item = plain[i]
-        pts = torch.as_tensor(item["points"])[None].to(device)
-        o = net(pts)
-        scores = o["class_scores"][0].float().cpu().numpy()
-        ballots = [int(net(torch.as_tensor(v[i]["points"])[None].to(device))["class_scores"]
-                       .argmax()) for v in votes]
-        pred = Counter(ballots).most_common(1)[0][0] if ballots else int(scores.argmax())
+    for i, item in enumerate(items):
+        scores = outs["class_scores"][i]
+        pred = (Counter(ballots[i].tolist()).most_common(1)[0][0] if ballots.shape[1]
+                else int(scores.argmax()))
         r = int(item["index"])
         correct += pred == int(item["class_id"])
-        quality = o["quality"][0].float().cpu().numpy()
+        quality = outs["quality"][i]
         if item["annealed"].any():
             fit_err.extend(np.abs(quality[item["annealed"]] - item["fitness"][item["annealed"]]))
         smooth = smooth_fitness(item["points"], quality, cfg.smooth_k, cfg.smooth_sigma)
-        quat = o["quaternion"][0].float().cpu().numpy()
-        offset = o["offset"][0].float().cpu().numpy().astype(np.float64)
+        quat = outs["quaternion"][i]
+        offset = outs["offset"][i].astype(np.float64)
         # The head is unbounded above (softplus); the gripper is not: clip to its stroke.
-        width = np.clip(o["width"][0].float().cpu().numpy(), 0.0, MAX_WIDTH)
+        width = np.clip(outs["width"][i], 0.0, MAX_WIDTH)
         for k, v in (("cloud_index", r), ("class_scores", scores), ("predicted_class", pred),
                      ("point_quaternion", quat), ("point_width", width),
                      ("point_fitness", quality)):
@@ -413,8 +462,10 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
         record["curves_png"] = str(curves_plot(
             curves, stem.with_name(stem.name + ".curves.png"),
             f"{model} {preset} seed {cfg.seed}: loss terms and held-out accuracy per epoch"))
+    t0 = time.perf_counter()
     path, scores = predict(net, dataset, split, cfg,
                            out / f"predictions-{model}-{split}-seed{cfg.seed}.h5", device)
+    scores["predict_s"] = round(time.perf_counter() - t0, 1)
     parameters = sum(p.numel() for p in net.parameters())
     return {"model": model, "preset": preset, "seed": cfg.seed, "parameters": parameters,
             "predictions": str(path), **record, **scores}
