@@ -93,6 +93,36 @@ def test_checkpoint_reloads_and_refuses_another_dataset(trained, tiny_dataset, t
     assert meta["dataset_content_hash"] == attrs["content_hash"]
 
 
+def test_a_file_that_is_not_a_checkpoint_is_one_line(trained, tiny_dataset, tmp_path):
+    """Garbage, an empty file, a pickle of something else, a torch file without our metadata
+    and a checkpoint whose network settings this version lacks: each refused in one line,
+    exit 2, naming what the file is not."""
+    import pickle
+
+    from click.testing import CliRunner
+
+    from grasp_bench.cli import main
+
+    cases = {"garbage.pt": bytes(range(256)) * 3, "empty.pt": b"",
+             "list.pt": pickle.dumps([1, 2, 3])}
+    for name, data in cases.items():
+        (tmp_path / name).write_bytes(data)
+    torch.save({"weights": torch.zeros(3)}, tmp_path / "other.pt")
+    blob = torch.load(trained["ablated"]["checkpoint"], weights_only=True)
+    blob["meta"]["net"]["wings"] = 2
+    torch.save(blob, tmp_path / "future.pt")
+    expect = {"garbage.pt": "not a checkpoint", "empty.pt": "not a checkpoint",
+              "list.pt": "not a checkpoint", "other.pt": "not a grasp_bench checkpoint",
+              "future.pt": "network settings"}
+    for name, text in expect.items():
+        r = CliRunner().invoke(main, ["baseline", "ablated", "--dataset",
+                                      str(tiny_dataset[0]), "--checkpoint",
+                                      str(tmp_path / name), "--out", str(tmp_path / "o")])
+        assert r.exit_code == 2, (name, r.output)
+        assert text in r.output and "Traceback" not in r.output, (name, r.output)
+        assert len(r.output.strip().splitlines()) == 1, (name, r.output)
+
+
 def test_baseline_cli_lists_what_is_installed(tiny_dataset):
     from click.testing import CliRunner
 
@@ -239,3 +269,24 @@ def test_canonical_yaw_turns_the_outputs_with_the_cloud():
                      pointwise=True).double().eval()
     assert not torch.allclose(plain(turn_about_z(x, turn))["quaternion"],
                               quat_turn_about_z(plain(x)["quaternion"], turn), atol=1e-3)
+
+
+def test_the_width_unit_scales_only_the_width_term():
+    """A 2 cm width error measured in millimetres weighs what the loss says (0.001 x 20^2 x
+    fitness), in metres next to nothing; no other term moves."""
+    from baselines.graspcaps.loss import WIDTH_WEIGHT, total_loss
+
+    q = torch.tensor([[[1.0, 0.0, 0.0, 0.0]] * 4])
+    out = {"class_scores": torch.tensor([[0.9] + [0.0] * 7]), "recon": torch.zeros(1, 4, 3),
+           "quaternion": q, "quality": torch.full((1, 4), 0.5),
+           "width": torch.full((1, 4), 0.08), "offset": torch.zeros(1, 4)}
+    batch = {"class_id": torch.tensor([0]), "points": torch.zeros(1, 4, 3), "quaternion": q,
+             "width": torch.full((1, 4), 0.06), "offset": torch.zeros(1, 4),
+             "fitness": torch.full((1, 4), 0.5), "annealed": torch.ones(1, 4, dtype=bool),
+             "labelled": torch.ones(1, 4, dtype=bool)}
+    metres = total_loss(out, batch, True)
+    mm = total_loss(out, batch, True, width_unit=0.001)
+    assert float(mm["grasp"]) == pytest.approx(0.5 * WIDTH_WEIGHT * 20.0**2, rel=1e-4)
+    assert float(metres["grasp"]) == pytest.approx(0.5 * WIDTH_WEIGHT * 0.02**2, rel=1e-4)
+    for k in ("class", "recon", "quality"):
+        assert float(mm[k]) == float(metres[k])

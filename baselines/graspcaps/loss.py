@@ -14,6 +14,11 @@ Open points, resolved:
 - **Rotation loss** is min(1 - |r . r^|, 1 - |r' . r^|) with r' = r rotated by pi about the
   grasp's x axis (the same physical grasp).
 - **Ablation**: BCE with logits against one-hot classes in place of the margin loss.
+- **Width unit**: the thesis gives the weight (0.001), not the unit. In metres (the default,
+  the thesis and cpu-small presets) a 2 cm error costs 4e-7, nothing beside the rotation
+  term: the cpu preset's first run on the thesis dataset learnt widths 20-37 mm off at the
+  kept grasps (28 mm too narrow on boxes, 9 % of whose top grasps then collided). In
+  millimetres (``width_unit = 0.001``, the cpu preset) the same error costs 0.4.
 - **Offset** (ours: the thesis' labels have none): the approach offset's squared error in
   centimetres, weighted 0.05, so that a 1 cm error costs what a 36 degree rotation error does
   in the rotation loss (1 - cos 18 degrees); our choice, not yet tuned by measurement.
@@ -48,9 +53,10 @@ def symmetric_rotation_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.T
     return torch.minimum(d1, d2)
 
 
-def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], capsules: bool
-               ) -> dict[str, torch.Tensor]:
-    """The loss terms (and their sum, ``loss``) for a batch from GraspDataset."""
+def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], capsules: bool,
+               width_unit: float = 1.0) -> dict[str, torch.Tensor]:
+    """The loss terms (and their sum, ``loss``) for a batch from GraspDataset; the width error
+    is measured in ``width_unit`` metres (see the module's notes)."""
     labels = batch["class_id"]
     if capsules:
         cls = margin_loss(out["class_scores"], labels)
@@ -66,7 +72,7 @@ def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], cap
     if kept.any():
         q = batch["fitness"][kept]
         rot = symmetric_rotation_loss(out["quaternion"][kept], batch["quaternion"][kept])
-        width = (out["width"][kept] - batch["width"][kept]) ** 2
+        width = ((out["width"][kept] - batch["width"][kept]) / width_unit) ** 2
         offset = ((out["offset"][kept] - batch["offset"][kept]) / OFFSET_UNIT) ** 2
         grasp = (q * (rot + WIDTH_WEIGHT * width + OFFSET_WEIGHT * offset)).mean()
     else:

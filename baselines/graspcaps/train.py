@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import time
+import warnings
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -61,6 +62,9 @@ class TrainConfig:
     #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
     #: it: batch norm is in eval mode).
     batch_predict: int = 32
+    #: The unit (metres) the loss measures width errors in (loss.py): 1 m by default (the
+    #: thesis and cpu-small presets), 1 mm in the cpu preset.
+    width_unit: float = 1.0
     #: torch.compile the training forward pass (CUDA only: on a CPU the compile costs more
     #: than a cpu preset's whole run saves).
     compile: bool = False
@@ -89,7 +93,8 @@ CURVE_CLOUDS = 48
 
 
 @torch.no_grad()
-def _measure(net: GraspNet, loader: Any, device: str) -> dict[str, float]:
+def _measure(net: GraspNet, loader: Any, device: str, width_unit: float = 1.0
+             ) -> dict[str, float]:
     """Mean loss terms, classification accuracy and the mean rotation error (degrees, the
     scorer's symmetric angle) at the kept grasps over ``loader`` in eval mode, the network's
     train/eval state restored after."""
@@ -103,7 +108,7 @@ def _measure(net: GraspNet, loader: Any, device: str) -> dict[str, float]:
     for batch in loader:
         batch = {k: v.to(device) for k, v in batch.items()}
         out = net(batch["points"], batch["class_id"])
-        for k, v in total_loss(out, batch, net.capsules).items():
+        for k, v in total_loss(out, batch, net.capsules, width_unit).items():
             sums[k] = sums.get(k, 0.0) + float(v) * len(batch["points"])
         correct += int((out["class_scores"].argmax(dim=1) == batch["class_id"]).sum())
         n += len(batch["points"])
@@ -122,7 +127,7 @@ def _measure(net: GraspNet, loader: Any, device: str) -> dict[str, float]:
 
 def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc: str,
             history: list[float], curves: list[dict[str, Any]] | None = None,
-            watch: Any = None, forward: Any = None) -> None:
+            watch: Any = None, forward: Any = None, width_unit: float = 1.0) -> None:
     """Train ``epochs`` epochs; ``history`` gets each epoch's mean loss, ``curves`` (if
     given) each epoch's mean training terms and, on ``watch``, held-out terms and accuracy.
     ``forward`` is the callable run on a batch (``net``, or its torch.compile'd form)."""
@@ -136,7 +141,7 @@ def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc
             # Mixed precision on CUDA in bfloat16: float32's range, so no loss scaling.
             with torch.autocast("cuda", dtype=torch.bfloat16, enabled=use_amp):
                 out = forward(batch["points"], batch["class_id"])
-                terms = total_loss(out, batch, net.capsules)
+                terms = total_loss(out, batch, net.capsules, width_unit)
             opt.zero_grad()
             terms["loss"].backward()
             opt.step()
@@ -148,7 +153,7 @@ def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc
             row: dict[str, Any] = {"stage": desc, "epoch": epoch + 1,
                                    "train": {k: v / max(n, 1) for k, v in sums.items()}}
             if watch is not None:
-                row["held_out"] = _measure(net, watch, device)
+                row["held_out"] = _measure(net, watch, device, width_unit)
             curves.append(row)
 
 
@@ -221,7 +226,7 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     net.train()
     forward = torch.compile(net) if cfg.compile and device.startswith("cuda") else net
     _epochs(net, _loader(recog, cfg.batch, True, cfg.seed), opt, cfg.stage1_epochs, device,
-            "stage 1", history1, curves, watch, forward)
+            "stage 1", history1, curves, watch, forward, cfg.width_unit)
     # Stage 2: features and capsules frozen (batch-norm statistics too), heads trained.
     frozen = [net.features] + ([net.caps] if capsules else [net.classifier])
     for m in frozen:
@@ -233,7 +238,7 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     opt = torch.optim.Adam(heads, lr=cfg.lr)
     if len(grasping):
         _epochs(net, _loader(grasping, cfg.batch, True, cfg.seed + 1), opt, cfg.stage2_epochs,
-                device, "stage 2", history2, curves, watch, forward)
+                device, "stage 2", history2, curves, watch, forward, cfg.width_unit)
     net.eval()
     return net, {"stage1_loss": history1, "stage2_loss": history2,
                  "train_s": round(time.perf_counter() - t0, 1), "curves": curves}
@@ -271,11 +276,22 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
                     ) -> tuple[GraspNet, dict[str, Any]]:
     """Load a checkpoint (``weights_only=True``: no code is unpickled). One trained on another
     dataset (content hash) is refused unless ``force``."""
+    how = "pass a .pt file that `grasp-bench baseline` wrote"
     try:
-        blob = torch.load(path, map_location="cpu", weights_only=True)
-    except (OSError, RuntimeError) as exc:
-        raise GraspBenchError(f"{path}: not a loadable checkpoint ({exc})") from None
-    meta = blob["meta"]
+        with warnings.catch_warnings():  # torch warns of a pickle protocol before refusing
+            warnings.simplefilter("ignore")
+            blob = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many kinds for a file that is not a checkpoint
+        raise GraspBenchError(f"{path}: not a checkpoint (torch.load with weights only "
+                              f"refused it: {type(exc).__name__}); {how}") from None
+    meta = blob.get("meta") if isinstance(blob, dict) else None
+    if not (isinstance(meta, dict) and isinstance(blob.get("state_dict"), dict)
+            and isinstance(meta.get("net"), dict)
+            and all(isinstance(meta.get(k), str) for k in ("model", "dataset_content_hash",
+                                                           "dataset_name",
+                                                           "dataset_version"))):
+        raise GraspBenchError(f"{path}: a torch file, but not a grasp_bench checkpoint (no "
+                              f"state_dict and meta with model, net and dataset); {how}")
     _, attrs = read(dataset)
     if meta["dataset_content_hash"] != attrs["content_hash"] and not force:
         raise GraspBenchError(
@@ -285,11 +301,15 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
             "--force to use it anyway")
     fields: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                               for k, v in meta["net"].items()}
-    net_cfg = NetConfig(**fields)
+    try:
+        net_cfg = NetConfig(**fields)
+    except TypeError:
+        raise GraspBenchError(f"{path}: its network settings ({', '.join(sorted(fields))}) "
+                              "are not this version's; retrain it") from None
     net = net_for(meta["model"], net_cfg)
     try:
         net.load_state_dict(blob["state_dict"])
-    except RuntimeError:
+    except (RuntimeError, TypeError, ValueError):
         raise GraspBenchError(f"{path}: its weights do not fit the {meta['model']} network of "
                               "this version (a checkpoint from before the offset head?); "
                               "retrain it") from None

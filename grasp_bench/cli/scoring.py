@@ -185,7 +185,7 @@ def _baselines() -> dict[str, Any]:
 @main.command("baseline")
 @click.argument("name")
 @click.option("--preset", default="tiny", show_default=True,
-              help="The baseline's preset (tiny, cpu-small, thesis for the reference ones).")
+              help="The baseline's preset (tiny, cpu-small, cpu, thesis for the reference ones).")
 @click.option("--dataset", "dataset", type=click.Path(dir_okay=False, path_type=Path),
               required=True, help="The dataset file to train on and predict.")
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path),
