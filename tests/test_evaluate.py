@@ -162,7 +162,49 @@ MALFORMED = {
     "missing_attribute": lambda f: f.attrs.__delitem__("model"),
     "two_top_grasps": _replace("grasps/rank", lambda a: np.zeros_like(a)) ,
     "grasp_for_unknown_cloud": _replace("grasps/cloud_index", lambda a: a + 1000),
+    "fitness_outside_0_1": _replace("clouds/point_fitness", lambda a: a - 5.0),
+    "every_rank_1": _replace("grasps/rank", lambda a: np.ones_like(a)),
+    "negative_rank": _replace("grasps/rank", lambda a: a - 1),
+    # Structure the layout does not have, refused from the metadata before anything is read.
+    "unknown_root_group": lambda f: f.create_group("extra"),
+    "external_link_to_missing_file": lambda f: _relink(f, "grasps", h5py.ExternalLink(
+        "/nonexistent/other.h5", "/grasps")),
+    "external_link_to_dev_zero": lambda f: _relink(f, "clouds/point_width", h5py.ExternalLink(
+        "/dev/zero", "/x")),
+    "external_link_group": lambda f: _relink(f, "grasps", h5py.ExternalLink(f.filename,
+                                                                              "/grasps")),
+    "dangling_soft_link": lambda f: _relink(f, "clouds/point_width", h5py.SoftLink("/gone")),
+    "group_where_a_dataset_belongs": lambda f: _relink(f, "clouds/point_width", None),
+    "dataset_where_a_group_belongs": lambda f: _relink(f, "grasps", np.zeros(3)),
+    "zero_d_dataset": lambda f: _relink(f, "clouds/point_width", np.float32(1)),
+    "empty_dataspace": lambda f: _relink(f, "clouds/point_width", h5py.Empty("f4")),
+    "variable_length_strings": lambda f: _relink(f, "clouds/predicted_class", np.array(
+        ["a"] * len(f["clouds/cloud_index"]), dtype=h5py.string_dtype())),
+    "format_attribute_an_array": lambda f: f.attrs.__setitem__(
+        "format", np.array([b"grasp_bench-predictions"] * 2)),
+    "declared_a_billion_rows": lambda f: _resize_group(f, "clouds", 10**9),
+    "one_field_a_billion_rows": lambda f: _resize_group(f, "clouds", 10**9, ["cloud_index"]),
 }
+
+
+def _relink(f, name, target):
+    """Put ``target`` (a link, an array, or None for an empty group) where ``name`` was."""
+    del f[name]
+    if target is None:
+        f.create_group(name)
+    else:
+        f[name] = target
+
+
+def _resize_group(f, group, rows, names=None):
+    """Declare ``rows`` rows for the group's fields (all, or ``names``) while storing the
+    same few: chunked, resizable datasets resized in place."""
+    for name in names or list(f[group].keys()):
+        a = f[f"{group}/{name}"][()]
+        del f[f"{group}/{name}"]
+        ds = f.create_dataset(f"{group}/{name}", data=a, maxshape=(None, *a.shape[1:]),
+                              chunks=True)
+        ds.resize(rows, axis=0)
 
 
 @pytest.mark.parametrize("kind", sorted(MALFORMED))

@@ -23,6 +23,7 @@ from grasp_bench.data.recipe import load_generate_config, output_path
 from grasp_bench.data.runner import Runner
 from grasp_bench.data.schema import schema_markdown
 from grasp_bench.data.verify import verify
+from grasp_bench.errors import SchemaError
 
 TINY = load_generate_config("tiny")
 ROOT = Path(__file__).resolve().parents[1]
@@ -81,6 +82,12 @@ def test_verify_finds_exactly_the_changed_sample(catalogue, tiny, tmp_path):
     shutil.copy(path, copy)
     with h5py.File(copy, "r+") as f:
         f["clouds/points"][5, 100, 2] += np.float32(0.001)
+    # The recomputed content hash catches the change before any sample is regenerated ...
+    with pytest.raises(SchemaError, match="do not match its content_hash"):
+        verify(catalogue, copy, 3)
+    # ... and a file whose hash was recomputed too is caught by regenerating its samples.
+    with h5py.File(copy, "r+") as f:
+        f.attrs["content_hash"] = content_hash(read(copy)[0])
     r = verify(catalogue, copy, n)
     assert list(r["mismatches"]) == [k for k in r["mismatches"] if "(row 5)" in k]
     assert len(r["mismatches"]) == 1 and r["mismatches"][next(iter(r["mismatches"]))] == ["points"]

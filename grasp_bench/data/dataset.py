@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from grasp_bench.data.h5io import verified
 from grasp_bench.errors import GraspBenchError
 from grasp_bench.transforms import canonical, quat_multiply
 
@@ -47,6 +48,7 @@ class GraspDataset:
         self.path = Path(path)
         if not self.path.is_file():
             raise GraspBenchError(f"{self.path}: no such dataset file")
+        verified(self.path)  # its layout checked and its content hash recomputed, once
         with h5py.File(self.path, "r") as f:
             splits = f["clouds/split"][()].astype(str)
             keep = splits == split

@@ -75,9 +75,108 @@ def _write(path: str | Path, arrays: Arrays, full: dict[str, Any],
     return path
 
 
-def read(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
-    """All arrays and root attributes of a dataset file, checked against the schema."""
-    return _read(path, GROUPS, predictions=False)
+def read(path: str | Path, verify: bool = False) -> tuple[Arrays, dict[str, Any]]:
+    """All arrays and root attributes of a dataset file, checked against the schema; with
+    ``verify``, the content hash is recomputed from the arrays and a file whose arrays no
+    longer match its recorded ``content_hash`` is refused (about 0.3 s on the thesis
+    dataset's 130 MB, after 0.7 s of reading)."""
+    arrays, attrs = _read(path, GROUPS, predictions=False)
+    if verify:
+        found = content_hash(arrays)
+        if found != attrs["content_hash"]:
+            raise SchemaError(
+                f"{path}: its arrays do not match its content_hash (recorded "
+                f"{str(attrs['content_hash'])[:12]}, computed {found[:12]}): the file was "
+                "changed after it was written; download or generate it again")
+    return arrays, attrs
+
+
+_VERIFIED: dict[tuple[str, int, int], str] = {}
+
+
+def verified(path: str | Path) -> str:
+    """The content hash of a dataset file after recomputing it (see ``read``), remembered
+    for the file's path, size and modification time so that a process checks a file once."""
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError:
+        raise GraspBenchError(f"{p}: no such dataset file") from None
+    key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+    if key not in _VERIFIED:
+        _VERIFIED[key] = read(p, verify=True)[1]["content_hash"]
+    return _VERIFIED[key]
+
+
+#: The most bytes a file's arrays may declare, against the machine's memory: a damaged
+#: file can declare 10^9 rows while holding none, and reading it would exhaust the memory.
+def _max_bytes() -> int:
+    try:
+        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
+    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
+        return 8 << 30
+
+
+def _link_kind(link: Any) -> str:
+    return {"SoftLink": "a soft link", "ExternalLink": "an external link"}.get(
+        type(link).__name__, "a link")
+
+
+def _check_structure(f: Any, path: Path, groups: dict[str, tuple[Field, ...]]) -> None:
+    """Refuse, from the file's metadata alone (nothing read yet), any structure but the
+    layout's: unknown or missing root entries, links (soft, external: what they point at is
+    not covered by the file's sha256), groups and datasets swapped, scalars, virtual or
+    externally stored data, dtypes and shapes the layout does not have, disagreeing row
+    counts, and more data declared than this machine could hold."""
+    import h5py
+
+    unknown = sorted(set(f.keys()) - set(groups))
+    if unknown:
+        raise SchemaError(f"{path}: the file's root holds {unknown}, which the layout does not "
+                          f"know (it has only {sorted(groups)}/); write it with grasp_bench's "
+                          "h5io")
+    total = 0
+    for g, fields in groups.items():
+        link = f.get(g, getlink=True)
+        if link is None:
+            raise SchemaError(f"{path}: group {g}/ is missing")
+        if not isinstance(link, h5py.HardLink):
+            raise SchemaError(f"{path}: {g}/ is {_link_kind(link)}; store the data in the file "
+                              "itself")
+        grp = f[g]
+        if not isinstance(grp, h5py.Group):
+            raise SchemaError(f"{path}: {g} is a dataset where the layout has a group")
+        extra = sorted(set(grp.keys()) - {fd.name for fd in fields})
+        if extra:
+            raise SchemaError(f"{path}: {g}/ has fields the layout does not know: {extra}")
+        rows = None
+        for fd in fields:
+            where = f"{path}: {g}/{fd.name}"
+            link = grp.get(fd.name, getlink=True)
+            if link is None:
+                raise SchemaError(f"{where} is missing")
+            if not isinstance(link, h5py.HardLink):
+                raise SchemaError(f"{where} is {_link_kind(link)}; store the data in the file "
+                                  "itself")
+            ds = grp[fd.name]
+            if not isinstance(ds, h5py.Dataset):
+                raise SchemaError(f"{where} is a group where the layout has a dataset")
+            if ds.shape is None or len(ds.shape) == 0:
+                raise SchemaError(f"{where} is a scalar; the layout has one row a "
+                                  f"{g[:-1]} of shape {fd.shape}")
+            if ds.is_virtual or ds.external:
+                raise SchemaError(f"{where} keeps its data outside the file; store it in the "
+                                  "file itself")
+            if ds.dtype != np.dtype(fd.dtype) or ds.shape[1:] != fd.shape:
+                raise SchemaError(f"{where} is {ds.dtype} {ds.shape[1:]}, the layout says "
+                                  f"{fd.dtype} {fd.shape}")
+            if rows is not None and ds.shape[0] != rows:
+                raise SchemaError(f"{where} has {ds.shape[0]} rows, the group {rows}")
+            rows = ds.shape[0]
+            total += int(np.prod(ds.shape, dtype=np.float64) * ds.dtype.itemsize)
+    if total > _max_bytes():
+        raise SchemaError(f"{path}: its arrays declare {total / 2**30:.3g} GiB, more than this "
+                          "machine's memory can hold; the file is damaged or not one of ours")
 
 
 def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: bool
@@ -90,18 +189,16 @@ def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: b
     try:
         with h5py.File(path, "r") as f:
             attrs = {k: _plain(v) for k, v in f.attrs.items()}
-            arrays: Arrays = {}
-            for g, fields in groups.items():
-                if g not in f:
-                    raise SchemaError(f"{path}: group {g}/ is missing")
-                extra = sorted(set(f[g].keys()) - {fd.name for fd in fields})
-                if extra:
-                    raise SchemaError(f"{path}: {g}/ has fields the layout does not know: "
-                                      f"{extra}")
-                arrays[g] = {fd.name: f[g][fd.name][()] for fd in fields if fd.name in f[g]}
-    except OSError as exc:
-        raise GraspBenchError(f"{path}: not a readable HDF5 file ({exc})") from None
-    check_attrs(attrs, predictions)
+            check_attrs(attrs, predictions)
+            _check_structure(f, path, groups)
+            arrays: Arrays = {g: {fd.name: f[g][fd.name][()] for fd in fields}
+                              for g, fields in groups.items()}
+    except SchemaError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
+        raise GraspBenchError(f"{path}: not a readable HDF5 file "
+                              f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"
+                              ) from None
     check_arrays(arrays, groups)
     return arrays, attrs
 

@@ -185,6 +185,11 @@ def check_attrs(attrs: dict[str, Any], predictions: bool = False) -> None:
     missing = [k for k in spec if k not in attrs]
     if missing:
         raise SchemaError(f"root attributes missing: {missing}")
+    for k in spec:
+        v = attrs[k]
+        if isinstance(v, bool) or not isinstance(v, (str, int, float)):
+            raise SchemaError(f"root attribute {k} is {type(v).__name__} "
+                              f"{np.asarray(v).shape}, not a single string or number")
     if attrs["format"] != fmt:
         raise SchemaError(f"not a {fmt} file (format {attrs['format']!r})")
 

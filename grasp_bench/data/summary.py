@@ -59,7 +59,7 @@ def info(path: str | Path, arrays: Any = None, attrs: dict[str, Any] | None = No
     from grasp_bench.data.h5io import config_of, read
 
     if arrays is None or attrs is None:
-        arrays, attrs = read(path)
+        arrays, attrs = read(path, verify=True)
     prov = {k: attrs[k] for k in ("dataset_name", "dataset_version", "schema_version",
                                   "grasp_bench_version", "git_revision", "master_seed",
                                   "config_hash", "content_hash", "collision_mesh")}

@@ -24,7 +24,7 @@ def verify(catalogue: Catalogue, path: str | Path, samples: int, seed: int = 0
 
     from grasp_bench.data.h5io import read
 
-    arrays, attrs = read(path)
+    arrays, attrs = read(path, verify=True)  # a changed byte anywhere fails before sampling
     cl, gr = arrays["clouds"], arrays["grasps"]
     names = arrays["objects"]["name"].astype(str)
     rng = np.random.default_rng(seed)

@@ -78,7 +78,7 @@ class Evaluator:
 
     def __init__(self, dataset: str | Path, split: str = "test"):
         self.dataset_path = Path(dataset)
-        self.arrays, self.attrs = read(dataset)
+        self.arrays, self.attrs = read(dataset, verify=True)
         self.split = split
         splits = self.arrays["clouds"]["split"].astype(str)
         self.rows = np.flatnonzero(splits == split)

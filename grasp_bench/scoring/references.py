@@ -102,7 +102,7 @@ def reference_predictions(name: str, dataset: str | Path, split: str, out: str |
 
     if name not in REFERENCES:
         raise ConfigError(f"unknown reference {name!r}; valid: {', '.join(REFERENCES)}")
-    arrays, attrs = read(dataset)
+    arrays, attrs = read(dataset, verify=True)
     clouds, gr = arrays["clouds"], arrays["grasps"]
     splits = clouds["split"].astype(str)
     rows = np.flatnonzero(splits == split)

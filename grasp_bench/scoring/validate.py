@@ -43,7 +43,8 @@ def validate_predictions(path: str | Path, attrs: dict[str, Any], split: str,
     try:
         arrays, pattrs = read_predictions(path)
     except SchemaError as exc:
-        raise SchemaError(f"{path}: {exc} (see docs/SCHEMA.md, predictions.h5)") from None
+        said = str(exc) if str(exc).startswith(f"{path}: ") else f"{path}: {exc}"
+        raise SchemaError(f"{said} (see docs/SCHEMA.md, predictions.h5)") from None
     except GraspBenchError as exc:
         raise SchemaError(f"{exc}; is it an HDF5 predictions file?") from None
     for key, mine in (("dataset_name", attrs["dataset_name"]),
