@@ -206,7 +206,7 @@ def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: b
 def _plain(v: Any) -> Any:
     """An HDF5 attribute as a plain Python value (str, int, float)."""
     if isinstance(v, bytes):
-        return v.decode()
+        return v.decode(errors="replace")  # not UTF-8: kept readable, then checked
     if isinstance(v, np.generic):
         return v.item()
     return v

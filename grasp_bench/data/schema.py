@@ -117,6 +117,9 @@ ROOT_ATTRS: dict[str, str] = {
 }
 
 
+#: The root attributes stored as integers; every other one is a string.
+INT_ATTRS = frozenset({"master_seed"})
+
 PREDICTIONS_FORMAT = "grasp_bench-predictions"
 
 #: predictions.h5: a model's answers for one split of one dataset version.
@@ -186,10 +189,11 @@ def check_attrs(attrs: dict[str, Any], predictions: bool = False) -> None:
     if missing:
         raise SchemaError(f"root attributes missing: {missing}")
     for k in spec:
-        v = attrs[k]
-        if isinstance(v, bool) or not isinstance(v, (str, int, float)):
-            raise SchemaError(f"root attribute {k} is {type(v).__name__} "
-                              f"{np.asarray(v).shape}, not a single string or number")
+        v, want = attrs[k], (int if k in INT_ATTRS else str)
+        if isinstance(v, bool) or not isinstance(v, want):
+            shape = f" of shape {np.shape(v)}" if np.ndim(v) else ""
+            raise SchemaError(f"root attribute {k} is {type(v).__name__}{shape}, not a single "
+                              f"{'integer' if want is int else 'string'}")
     if attrs["format"] != fmt:
         raise SchemaError(f"not a {fmt} file (format {attrs['format']!r})")
 
