@@ -15,6 +15,10 @@ class ConfigError(GraspBenchError):
     """A preset, recipe or option is unknown or malformed."""
 
 
+class JobFileError(GraspBenchError):
+    """A job file of a generation's work folder is damaged or belongs to another job."""
+
+
 class SchemaError(GraspBenchError):
     """A file does not follow its declared layout."""
 

@@ -74,6 +74,96 @@ def test_kill_minus_nine_then_resume_gives_the_same_bytes(tiny, tmp_path):
     assert _hash(output_path(tmp_path, TINY)) == _hash(tiny[0])
 
 
+@pytest.mark.parametrize("stage", ["label", "verify"])  # tiny has no physics jobs: its
+# physics sample is made of verified rows, whose outcomes are not run again
+def test_kill_minus_nine_in_a_later_stage_then_resume_gives_the_same_bytes(tiny, tmp_path,
+                                                                         stage):
+    """Killed once the stage's first job file is written (every earlier stage done), then
+    run again to the end."""
+    cmd = [sys.executable, "-m", "grasp_bench.cli", "generate", "--preset", "tiny",
+           "--out", str(tmp_path)]
+    env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
+    jobs = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.5.0.work") / "jobs"
+    proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 180
+    while time.time() < deadline and proc.poll() is None and not (
+            jobs.exists() and any(jobs.glob(f"{stage}-*.npz"))):
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert any(jobs.glob(f"{stage}-*.npz")) and not output_path(tmp_path, TINY).exists()
+    subprocess.run(cmd, env=env, cwd=ROOT, check=True, capture_output=True)
+    assert _hash(output_path(tmp_path, TINY)) == _hash(tiny[0])
+
+
+def test_a_damaged_or_swapped_job_file_is_redone_to_the_same_bytes(catalogue, tiny, tmp_path,
+                                                                   caplog):
+    """A truncated capture, a label copied over another cloud's, a verification with a
+    changed value and a job file from another config's work folder are each noticed, redone,
+    and the dataset comes out the same."""
+    import dataclasses
+
+    out, _ = generate(catalogue, TINY, tmp_path / "a")
+    jobs = out.with_name("grasp_bench-tiny-v0.5.0.work") / "jobs"
+    captures = sorted(jobs.glob("capture-*.npz"))
+    labels = sorted(jobs.glob("label-*.npz"))
+    verified = sorted(jobs.glob("verify-*.npz"))
+    captures[0].write_bytes(captures[0].read_bytes()[:300])
+    shutil.copy(labels[0], labels[1])
+    with np.load(verified[0]) as z:
+        data = {k: z[k] for k in z.files}
+    data["success"] = 1 - data["success"]
+    np.savez(verified[0], **data)
+    other = dataclasses.replace(TINY, master_seed=7, per_class=1)
+    other_out, _ = generate(catalogue, dataclasses.replace(other, name="other"), tmp_path / "b")
+    other_label = next(other_out.with_name("other-v0.5.0.work").joinpath("jobs").glob(
+        "label-*.npz"))
+    shutil.copy(other_label, jobs / other_label.name)
+    with caplog.at_level("WARNING"):
+        again, _ = generate(catalogue, TINY, tmp_path / "a")
+    said = caplog.text
+    assert "unreadable" in said and "not this one" in said and "checksum" in said, said
+    assert said.count("doing the job again") >= 4, said
+    assert _hash(again) == _hash(tiny[0])
+
+
+def test_a_second_generation_into_the_same_output_is_refused_while_the_first_runs(tmp_path):
+    cmd = [sys.executable, "-m", "grasp_bench.cli", "generate", "--preset", "tiny",
+           "--out", str(tmp_path)]
+    env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
+    lock = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.5.0.work") / "jobs"
+    first = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not lock.exists():
+            time.sleep(0.02)
+        second = subprocess.run(cmd, env=env, cwd=ROOT, capture_output=True, text=True)
+        assert second.returncode == 2, second.stderr
+        assert second.stderr.strip().count("\n") == 0
+        assert "another generation is writing" in second.stderr, second.stderr
+    finally:
+        first.kill()
+        first.wait()
+
+
+def test_bad_names_seeds_and_counts_are_refused_when_the_preset_is_loaded(tmp_path):
+    for line, word in (('name = "../../escaped"', "plain file name"),
+                       ('name = "/tmp/absolute"', "plain file name"),
+                       ('name = ""', "plain file name"), ('version = "1/2"', "semantic"),
+                       ("master_seed = -5", "master_seed"),
+                       ("per_class = 1000000000000", "bound"),
+                       ("robust_k = 100000", "bound")):
+        preset = tmp_path / "bad.toml"
+        preset.write_text(line + "\n")
+        r = CliRunner().invoke(main, ["generate", "--preset", str(preset),
+                                      "--out", str(tmp_path / "out")])
+        assert r.exit_code == 2 and r.output.count("\n") == 1 and word in r.output, (
+            line, r.output)
+        assert not (tmp_path / "out").exists() and not (tmp_path / "escaped").exists()
+
+
 def test_verify_finds_exactly_the_changed_sample(catalogue, tiny, tmp_path):
     path = tiny[0]
     n = read(path)[0]["clouds"]["points"].shape[0]

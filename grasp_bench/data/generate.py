@@ -14,10 +14,11 @@ for discarded captures, so nothing is rendered to be thrown away beyond that las
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -66,7 +67,12 @@ def check_work(work: Path, config_json: str) -> None:
         work.mkdir(parents=True, exist_ok=True)
         write_atomic(marker, config_json)
         return
-    old, new = json.loads(marker.read_text()), json.loads(config_json)
+    try:
+        old = json.loads(marker.read_text())
+    except (OSError, ValueError):
+        raise ConfigError(f"{marker} is damaged; delete the folder {work} and run the same "
+                          "command again (its jobs are redone)") from None
+    new = json.loads(config_json)
     if old != new:
         diffs = sorted(_diff(old, new))
         raise ConfigError(f"{work} was started with other settings ({', '.join(diffs[:6])}"
@@ -82,12 +88,34 @@ def _diff(a: Any, b: Any, where: str = "") -> Iterable[str]:
         yield f"{where}: {a!r} -> {b!r}"
 
 
+@contextlib.contextmanager
+def work_lock(work: Path, out: Path) -> Iterator[None]:
+    """Hold ``work/lock`` for the length of a generation: a second generation into the same
+    output is refused in one line instead of racing the first for its files."""
+    import fcntl
+
+    work.mkdir(parents=True, exist_ok=True)
+    with (work / "lock").open("a+") as fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise GraspBenchError(f"another generation is writing {out} (it holds "
+                                  f"{work / 'lock'}); wait for it to finish, or use another "
+                                  "--out") from None
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
 def generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, *,
              runner: Runner | None = None) -> tuple[Path, dict[str, Any]]:
     """Make the dataset of ``cfg`` in ``out_dir``; return its path and a summary."""
     runner = runner or Runner()
+    out = output_path(out_dir, cfg)
     try:
-        return _generate(catalogue, cfg, out_dir, runner)
+        with work_lock(out.with_name(out.name.replace(".h5", ".work")), out):
+            return _generate(catalogue, cfg, out_dir, runner)
     except OSError as exc:
         raise GraspBenchError(
             f"cannot write under {out_dir}: {exc.strerror or exc}; what was done is kept in "

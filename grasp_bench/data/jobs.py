@@ -6,8 +6,11 @@ and started again does only what is missing."""
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
+import zipfile
+import zlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -15,12 +18,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from grasp_bench.data.recipe import GenerateConfig, Resolved
+from grasp_bench.errors import JobFileError
 from grasp_bench.files import write_atomic
+from grasp_bench.logs import get_logger
 from grasp_bench.seeds import seed_for
 
 if TYPE_CHECKING:
     from grasp_bench.world.catalogue import Catalogue
     from grasp_bench.world.robust import RobustTrial
+
+log = get_logger(__name__)
 
 
 def job_file(work: Path, kind: str, name: str, index: int) -> Path:
@@ -28,15 +35,72 @@ def job_file(work: Path, kind: str, name: str, index: int) -> Path:
 
 
 def save_job(path: Path, data: dict[str, Any]) -> None:
+    """Write a job's result with its identity (its file name and the work folder's config)
+    and a checksum of its arrays, so that ``load_job`` can tell a damaged or misplaced file."""
     buf = io.BytesIO()
     arrays: dict[str, Any] = {k: np.asarray(v) for k, v in data.items()}
-    np.savez(buf, **arrays)
+    np.savez(buf, **arrays, __identity__=np.asarray(_identity(path)),
+             __sha256__=np.asarray(_payload_sha256(arrays)))
     write_atomic(path, buf.getvalue())
 
 
 def load_job(path: Path) -> dict[str, np.ndarray]:
-    with np.load(path, allow_pickle=False) as z:
-        return {k: z[k] for k in z.files}
+    """A job's result, or a JobFileError when the file is missing, unreadable (truncated),
+    another job's (copied over this one, or from another config's work folder) or changed."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            data = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise JobFileError(f"{path}: job file missing; {_REDO}") from None
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        raise JobFileError(f"{path}: job file unreadable ({type(exc).__name__}); "
+                           f"{_REDO}") from None
+    ident, sha = data.pop("__identity__", None), data.pop("__sha256__", None)
+    if ident is None or sha is None:
+        raise JobFileError(f"{path}: job file without identity or checksum; {_REDO}")
+    if str(ident) != _identity(path):
+        raise JobFileError(f"{path}: holds job {str(ident)!r}, not this one; {_REDO}")
+    if str(sha) != _payload_sha256(data):
+        raise JobFileError(f"{path}: job file fails its checksum; {_REDO}")
+    return data
+
+
+def finished(path: Path) -> dict[str, np.ndarray] | None:
+    """A job's stored result when it is there and sound; a damaged or misplaced file is
+    removed (with a warning) so that the job is done again."""
+    if not path.exists():
+        return None
+    try:
+        return load_job(path)
+    except JobFileError as exc:
+        log.warning("%s", str(exc).replace(_REDO, "doing the job again"))
+        path.unlink(missing_ok=True)
+        return None
+
+
+_REDO = "run the same generate command again to redo the job"
+_CONFIG_TAGS: dict[tuple[str, int], str] = {}
+
+
+def _identity(path: Path) -> str:
+    """A job file's identity: its name and the sha256 of its work folder's config.json."""
+    cfg = path.parent.parent / "config.json"
+    try:
+        key = (str(cfg), cfg.stat().st_mtime_ns)
+    except OSError:
+        return f"{path.stem}@"
+    if key not in _CONFIG_TAGS:
+        _CONFIG_TAGS[key] = hashlib.sha256(cfg.read_bytes()).hexdigest()[:16]
+    return f"{path.stem}@{_CONFIG_TAGS[key]}"
+
+
+def _payload_sha256(arrays: dict[str, np.ndarray]) -> str:
+    h = hashlib.sha256()
+    for k in sorted(arrays):
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
 
 
 def job_args(args: tuple[str, str, str, str], kind: str
@@ -55,8 +119,8 @@ def capture_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool]:
     from grasp_bench.sensing.preprocess import normalise
 
     cat_dir, _, res, name, index, out = job_args(args, "capture")
-    if out.exists():
-        return name, index, bool(load_job(out)["usable"])
+    if (done := finished(out)) is not None:
+        return name, index, bool(done["usable"])
     cat = catalogue_at(cat_dir)
     cap = capture(cat, name, res.capture, capture_seed(res.cfg.master_seed, name, index))
     p = cap.processed
@@ -77,8 +141,8 @@ def label_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
     from grasp_bench.sensing.scene import posed_mesh
 
     cat_dir, work, res, name, index, out = job_args(args, "label")
-    if out.exists():
-        return name, index, int(load_job(out)["kept"].sum())
+    if (done := finished(out)) is not None:
+        return name, index, int(done["kept"].sum())
     cat = catalogue_at(cat_dir)
     c = load_job(job_file(work, "capture", name, index))
     rng = np.random.default_rng(seed_for(res.cfg.master_seed, name, index, "label"))
@@ -117,8 +181,8 @@ def physics_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:
     name, index, (row,) = split_id(index_name, with_rows=True)
     res = resolved_from_json(config_json)
     out = job_file(Path(work_dir), f"physics-{name}-{index:05d}", "grasp", row)
-    if out.exists():
-        return name, index, int(load_job(out)["success"])
+    if (done := finished(out)) is not None:
+        return name, index, int(done["success"])
     c = load_job(job_file(Path(work_dir), "capture", name, index))
     lab = load_job(job_file(Path(work_dir), "label", name, index))
     r = execute_row(catalogue_at(cat_dir), res, name, index, c, lab, row)
@@ -157,8 +221,7 @@ def verify_job(args: tuple[str, str, str, str]) -> tuple[str, int, float]:
     on a grasp both execute), until one holds in every execution; returns (name, index, the
     best robust success found)."""
     cat_dir, work, res, name, index, out = job_args(args, "verify")
-    if out.exists():
-        z = load_job(out)
+    if (z := finished(out)) is not None:
         return name, index, float(z["robust"].max()) if len(z["robust"]) else 0.0
     cat = catalogue_at(cat_dir)
     c = load_job(job_file(work, "capture", name, index))

@@ -7,7 +7,7 @@ import dataclasses
 import json
 import time
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -15,8 +15,9 @@ import numpy as np
 from grasp_bench.classes import CLASSES, class_id
 from grasp_bench.config import canonical_json, require
 from grasp_bench.data.assemble import add_grasps, dataset_attrs, empty_columns, to_arrays
-from grasp_bench.data.generate import check_work
-from grasp_bench.data.jobs import job_file, job_id, load_job, save_job, split_id
+from grasp_bench.data.generate import check_work, work_lock
+from grasp_bench.data.jobs import finished, job_file, job_id, load_job, save_job, split_id
+from grasp_bench.data.recipe import check_identity
 from grasp_bench.data.runner import Runner
 from grasp_bench.data.summary import summarise
 from grasp_bench.errors import ConfigError, GraspBenchError
@@ -24,6 +25,10 @@ from grasp_bench.seeds import name_key, seed_for
 
 if TYPE_CHECKING:
     pass
+
+
+#: The most captures a manifest may list.
+MAX_CAPTURES = 100_000
 
 
 @dataclass(frozen=True)
@@ -58,8 +63,17 @@ class RealConfig:
     capture: tuple[RealCapture, ...] = ()
 
     def __post_init__(self) -> None:
-        require(len(self.capture) >= 1, "the manifest lists no [[capture]] entries")
+        check_identity(self.name, self.version, self.master_seed)
+        require(1 <= len(self.capture) <= MAX_CAPTURES,
+                f"the manifest must list 1 to {MAX_CAPTURES} [[capture]] entries, it lists "
+                f"{len(self.capture)}")
         for c in self.capture:
+            for f in (c.file, c.pose, c.intrinsics):
+                p = PurePosixPath(f)
+                require(not p.is_absolute() and ".." not in p.parts and "\\" not in f,
+                        f"{f!r}: a manifest names files inside its folder, by relative paths "
+                        "without '..'")
+            require(bool(c.file), "a [[capture]] entry has no file")
             require(c.label in CLASSES, f"{c.file}: class {c.label!r} is not one of "
                                         f"{', '.join(CLASSES)}")
             require(c.split in ("train", "test"), f"{c.file}: split must be train or test")
@@ -86,8 +100,8 @@ def real_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool]:
     lab_cfg = dataclasses.replace(from_dict(AnnealConfig, data["label"]), collision_mesh="cloud")
     entry = real.capture[index]
     out = job_file(Path(work_dir), "real", "capture", index)
-    if out.exists():
-        return entry.file, index, bool(load_job(out)["usable"])
+    if (done := finished(out)) is not None:
+        return entry.file, index, bool(done["usable"])
     root = Path(folder)
     pose = read_pose(root / entry.pose) if entry.pose else None
     if entry.file.lower().endswith(".png"):
@@ -125,7 +139,6 @@ def generate_real(folder: str | Path, out_dir: str | Path, *, runner: Runner | N
     """A dataset from a folder of real captures and its ``manifest.toml`` (see RealConfig),
     through the same preprocessing and labeller; resumable like ``generate``."""
     from grasp_bench.config import from_dict, load_toml
-    from grasp_bench.data.h5io import write
     from grasp_bench.labelling.annealing import load_label_config
     from grasp_bench.sensing.capture import load_capture_config
 
@@ -146,14 +159,23 @@ def generate_real(folder: str | Path, out_dir: str | Path, *, runner: Runner | N
                                   "label": dataclasses.asdict(label)})
     out = Path(out_dir) / f"{real.name}-v{real.version}.h5"
     work = out.with_name(out.name.replace(".h5", ".work"))
+    try:
+        with work_lock(work, out):
+            return _build_real(folder, out, work, real, config_json, runner)
+    except OSError as exc:
+        raise GraspBenchError(f"cannot write under {out_dir}: {exc.strerror or exc}") from None
+
+
+def _build_real(folder: Path, out: Path, work: Path, real: RealConfig, config_json: str,
+                runner: Runner) -> tuple[Path, dict[str, Any]]:
+    from grasp_bench.data.h5io import write
+
     t0 = time.perf_counter()
     try:
         check_work(work, config_json)
         jobs = [(str(folder), str(work), config_json, job_id("real", i))
                 for i in range(len(real.capture))]
         results = runner.map(real_job, jobs, "real captures")
-    except OSError as exc:
-        raise GraspBenchError(f"cannot write under {out_dir}: {exc.strerror or exc}") from None
     finally:
         runner.close()
     objects = list(dict.fromkeys(c.object or Path(c.file).stem for c in real.capture))

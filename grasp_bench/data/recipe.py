@@ -4,6 +4,7 @@ labeller presets it names, resolved into one record."""
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -13,6 +14,30 @@ from grasp_bench.errors import ConfigError
 
 if TYPE_CHECKING:
     pass
+
+
+#: A dataset name and version: plain file-name tokens, so NAME-vVERSION.h5 stays in --out.
+NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+VERSION = re.compile(r"[0-9]{1,6}\.[0-9]{1,6}\.[0-9]{1,6}")
+
+#: Upper bounds of the counts, checked when a config is loaded (the thesis preset: 572
+#: clouds a class, 35 labelled): far above any preset, far below a hang.
+BOUNDS = {"per_class": 100_000, "grasping_per_class": 100_000,
+          "grasping_test_per_class": 100_000, "physics_per_class": 100_000,
+          "objects_per_class": 100_000, "robust_k": 100, "robust_position_error": 0.05,
+          "robust_rotation_error_deg": 45.0, "n_grasps": 100_000, "iterations": 100_000,
+          "max_extra_rounds": 20}
+
+
+def check_identity(name: str, version: str, master_seed: int) -> None:
+    """For a config's ``__post_init__``: a dataset's name and version are plain file-name
+    tokens and its master seed a non-negative 63-bit integer."""
+    require(isinstance(name, str) and NAME.fullmatch(name) is not None and ".." not in name,
+            f"name {name!r} must be a plain file name: 1-100 letters, digits, '.', '_' or "
+            "'-', starting with a letter or digit (it names NAME-vVERSION.h5)")
+    require(isinstance(version, str) and VERSION.fullmatch(version) is not None,
+            f"version {version!r} must be a semantic version such as 1.0.0")
+    require(0 <= master_seed < 2**63, "master_seed must be between 0 and 2^63 - 1")
 
 
 @dataclass(frozen=True)
@@ -67,6 +92,11 @@ class GenerateConfig:
     max_extra_rounds: int = 3
 
     def __post_init__(self) -> None:
+        check_identity(self.name, self.version, self.master_seed)
+        for key, top in BOUNDS.items():
+            value = getattr(self, key)
+            require(value <= top, f"{key} = {value} is above its bound {top}; a dataset that "
+                    "large is not something this tool can make on one machine")
         require(self.objects in ("catalogue", "novel", "all"),
                 "objects must be catalogue, novel or all")
         require(self.per_class >= 1 and self.grasping_per_class >= 0
