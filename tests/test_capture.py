@@ -133,6 +133,21 @@ def test_capture_cli_writes_cloud_depth_and_picture(catalogue, tmp_path):
     assert bad.exit_code == 2 and bad.stderr.startswith("error: ")
 
 
+def test_an_object_that_has_not_settled_is_said(tmp_path):
+    """A drop cut short (5 ms of settling) leaves the object in the air: the capture is
+    written, capture.json says settled: false, and the command says so; a settled one is
+    silent."""
+    preset = tmp_path / "short-drop.toml"
+    preset.write_text("[scene]\nsettle_time = 0.005\n")
+    r = CliRunner().invoke(main, ["capture", "can_01", "--seed", "3", "--config", str(preset),
+                                  "--out", str(tmp_path / "a")])
+    assert json.loads((tmp_path / "a" / "capture.json").read_text())["settled"] is False
+    assert "had not settled" in r.stderr and r.stderr.count("\n") == 1, r.stderr
+    ok = CliRunner().invoke(main, ["capture", "can_01", "--seed", "3", "--out",
+                                   str(tmp_path / "b")])
+    assert ok.exit_code == 0 and "settled" not in ok.stderr
+
+
 def test_pose_files_must_be_rigid(tmp_path):
     from grasp_bench.sensing.capture import read_pose
 

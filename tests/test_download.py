@@ -428,6 +428,37 @@ def test_an_archive_that_does_not_fit_is_kept_for_the_next_run(server, tmp_path)
     assert len(served.requests) == n  # the kept archive was used, not fetched again
 
 
+@pytest.mark.parametrize("kind", ["expansion", "total", "members"])
+def test_an_archive_past_the_extraction_limits_is_refused_and_kept(server, tmp_path, kind):
+    """A correctly registered archive that would unpack to too much (a 300 KB archive of 300
+    MB of zeros, scaled down here by the limits) is refused from its headers, nothing
+    extracted, and kept so that a larger limit can be given."""
+    base, served = server
+    zeros = bytes(3_000_000)
+    members = [(_member("toy/zeros.bin"), zeros)] if kind != "members" else [
+        (_member(f"toy/f{i}.txt"), b"x") for i in range(30)]
+    archive = _tar_gz(members)
+    served.files["/toy.tar.gz"] = archive
+    reg = _registry(tmp_path / "r.toml", {"toy.tar.gz": archive}, [base])
+    folder = tmp_path / "d"
+    limit = {"expansion": ["--max-expansion", "100"],
+             "total": ["--max-extracted-gib", str(1_000_000 / 2**30)],
+             "members": ["--max-members", "10"]}[kind]
+    args = ["download", "toy", "--dir", str(folder), "--registry", str(reg)]
+    if kind == "expansion":  # below the 64 MiB that any archive may unpack to, set lower here
+        from grasp_bench.publishing.download import ExtractLimits
+
+        with pytest.raises(DownloadError, match="unpacks to more than") as err:
+            download("toy", folder, registry=reg,
+                     limits=ExtractLimits(max_expansion=100, small=0))
+        assert "\n" not in str(err.value) and len(zeros) > 100 * len(archive)
+    else:
+        line = _one_line_error(CliRunner().invoke(main, args + limit))
+        assert ("unpacks to more than" in line or "members" in line) and "nothing was" in line
+    assert sorted(p.name for p in folder.iterdir()) == ["toy.tar.gz"]
+    assert download("toy", folder, registry=reg).is_dir()  # the default limits let it through
+
+
 # --------------------------------------------------------------------------- registry
 
 

@@ -148,6 +148,18 @@ def test_a_second_generation_into_the_same_output_is_refused_while_the_first_run
         first.wait()
 
 
+def test_generate_counts_the_clouds_whose_object_had_not_settled(catalogue, tmp_path):
+    import dataclasses
+
+    drop = tmp_path / "short-drop.toml"
+    drop.write_text("[scene]\nsettle_time = 0.005\n")
+    cfg = dataclasses.replace(TINY, per_class=1, grasping_per_class=0, label_scored="sample",
+                              physics="none", verify_candidates=0, capture_preset=str(drop))
+    _, summary = generate(catalogue, cfg, tmp_path / "short")
+    assert summary["unsettled"] == summary["clouds"] > 0
+    assert generate(catalogue, TINY, tmp_path / "usual")[1]["unsettled"] == 0
+
+
 def test_bad_names_seeds_and_counts_are_refused_when_the_preset_is_loaded(tmp_path):
     for line, word in (('name = "../../escaped"', "plain file name"),
                        ('name = "/tmp/absolute"', "plain file name"),

@@ -86,6 +86,22 @@ def test_import_cli_one_line_per_broken_file(mixed_folder, tmp_path):
     assert [r["name"] for r in json.loads(listing.stdout)] == ["box", "ball"]
 
 
+def test_labels_report_on_a_set_the_catalogue_lacks_is_refused(mixed_folder, tmp_path):
+    """An imported catalogue holds only the set "imported": the default --objects catalogue
+    selects nothing, which is an error naming the sets there, not a report of nan."""
+    out = tmp_path / "out"
+    CliRunner().invoke(main, ["objects", "import", str(mixed_folder), "--out", str(out)])
+    r = CliRunner().invoke(main, ["labels", "report", "--catalogue", str(out),
+                                  "--out", str(tmp_path / "report")])
+    assert r.exit_code == 2 and r.stderr.count("\n") == 1, r.output
+    assert "no objects of set 'catalogue'" in r.stderr and "imported" in r.stderr
+    assert not (tmp_path / "report").exists()
+    r = CliRunner().invoke(main, ["labels", "report", "--catalogue", str(out), "--top", "0",
+                                  "--spread", "0", "--objects", "imported",
+                                  "--out", str(tmp_path / "report")])
+    assert r.exit_code == 2 and "try no grasps" in r.stderr
+
+
 def test_import_without_manifest_is_a_clear_error(tmp_path):
     (tmp_path / "a.stl").write_bytes(b"")
     with pytest.raises(ConfigError, match="missing import manifest"):

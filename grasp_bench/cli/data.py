@@ -53,6 +53,9 @@ def generate_cmd(preset: str, out: Path, catalogue_dir: Path | None, workers: in
                f"{summary['grasping_clouds']} labelled with {summary['grasps']} grasps "
                f"({summary['kept_grasps']} kept), {summary['physics_trials']} physics trials; "
                f"{summary['wall_s']} s")
+    if summary.get("unsettled"):
+        click.echo(f"  {summary['unsettled']} clouds show an object that had not settled in "
+                   "its drop (kept; see the log for which)")
     if "best_verified_all" in summary and summary["grasping_clouds"]:
         click.echo(f"  best label verified in physics: held every time in "
                    f"{summary['best_verified_all']}, at least once in "

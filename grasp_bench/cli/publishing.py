@@ -22,12 +22,20 @@ registry_option = click.option(
               default=Path("datasets"), show_default=True,
               help="Folder for the files (archives are extracted into DIR/NAME-vVERSION/).")
 @registry_option
-def download_cmd(spec: str, folder: Path, registry_file: Path | None) -> None:
+@click.option("--max-extracted-gib", type=click.FloatRange(min=0, min_open=True),
+              default=64.0, show_default=True, help="An archive may unpack to at most this.")
+@click.option("--max-expansion", type=click.FloatRange(min=1), default=50.0,
+              show_default=True, help="... and to at most this many times its own size.")
+@click.option("--max-members", type=click.IntRange(min=1), default=100_000,
+              show_default=True, help="An archive may hold at most this many members.")
+def download_cmd(spec: str, folder: Path, registry_file: Path | None, max_extracted_gib: float,
+                 max_expansion: float, max_members: int) -> None:
     """Download a published dataset version (NAME alone: its newest), verify every sha256,
     and extract archives safely. An interrupted transfer resumes when run again."""
-    from grasp_bench.publishing.download import download
+    from grasp_bench.publishing.download import ExtractLimits, download
 
-    path = download(spec, folder, registry=registry_file)
+    limits = ExtractLimits(int(max_extracted_gib * 2**30), max_expansion, max_members)
+    path = download(spec, folder, registry=registry_file, limits=limits)
     click.echo(f"{spec}: verified; {path}")
 
 

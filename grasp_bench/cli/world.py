@@ -220,6 +220,10 @@ def capture_cmd(name: str | None, catalogue_dir: Path | None, seed: int, out: Pa
         meta = cap.capture_meta(result, processed, cfg, {"seed": seed})
         cap.write_outputs(out, processed, meta, depth=result.depth, picture=picture)
     counts = ", ".join(f"{k} {v}" for k, v in processed.counts.items())
+    if meta.get("settled") is False:
+        click.echo(f"warning: {name} had not settled when its drop test's time ran out "
+                   "(settled: false in capture.json): the cloud shows it where it was; give "
+                   "the scene a longer settle_time or another --seed", err=True)
     if processed.discarded:
         click.echo(f"discarded: {processed.discarded} ({counts}); wrote {out}/capture.json")
         sys.exit(1)
@@ -283,7 +287,8 @@ def labels_show(name: str, catalogue_dir: Path | None, seed: int, out: Path, top
 @catalogue_option
 @click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True,
               help="Folder for report.json, trials.json, clouds.json and calibration.png.")
-@click.option("--objects", "which", type=click.Choice(["all", "catalogue", "novel"]),
+@click.option("--objects", "which",
+              type=click.Choice(["all", "catalogue", "novel", "imported"]),
               default="catalogue", show_default=True)
 @click.option("--per-class", type=click.IntRange(min=1), default=None,
               help="At most this many objects of each class (default: all).")
@@ -319,6 +324,12 @@ def labels_report(catalogue_dir: Path | None, out: Path, which: str, per_class: 
         counts[e.class_name] = counts.get(e.class_name, 0) + 1
         if per_class is None or counts[e.class_name] <= per_class:
             names.append(e.name)
+    if not names:
+        held = sorted({e.set for e in cat.select(["catalogue", "novel", "imported"])})
+        raise GraspBenchError(f"no objects of set {which!r} in {cat.root} (it holds "
+                              f"{', '.join(held) or 'none'}); choose --objects accordingly")
+    if top + spread == 0:
+        raise GraspBenchError("--top 0 and --spread 0 try no grasps; give either more than 0")
     trials, infos = run_trials(cat, names, load_capture_config(), cfg, master_seed=seed,
                                top=top, spread=spread, workers=workers)
     s = write_report(trials, infos, out, cfg)

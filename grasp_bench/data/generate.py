@@ -142,13 +142,15 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
     t_stage = time.perf_counter()
     # Captures: rounds of indices until every class has per_class usable clouds.
     usable: dict[tuple[str, int], bool] = {}
+    settled: dict[tuple[str, int], bool] = {}
     rounds = {c: math.ceil(cfg.per_class / len(n)) for c, n in by_class.items()}
     done_rounds = {c: 0 for c in by_class}
     for _extra in range(cfg.max_extra_rounds + 1):
         jobs = [(*base, job_id(n, i)) for c, names in by_class.items()
                 for i in range(done_rounds[c], rounds[c]) for n in names]
-        for name, index, ok in runner.map(capture_job, jobs, "captures"):
+        for name, index, ok, rest in runner.map(capture_job, jobs, "captures"):
             usable[(name, index)] = ok
+            settled[(name, index)] = rest
         done_rounds = dict(rounds)
         have = {c: sum(usable[(n, i)] for n in names for i in range(rounds[c]))
                 for c, names in by_class.items()}
@@ -165,6 +167,13 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
         if got < cfg.per_class:
             log.warning("class %s: %d of %d clouds (too many captures discarded)", c, got,
                         cfg.per_class)
+    # An object still moving when the drop test's time ran out is captured where it was;
+    # such clouds are kept (the capture is what the sensor saw) and counted.
+    unsettled = sorted(f"{n}/{i}" for n, i in chosen if not settled[(n, i)])
+    if unsettled:
+        log.warning("%d of %d clouds show an object that had not settled in its drop (%s%s)",
+                    len(unsettled), len(chosen), ", ".join(unsettled[:5]),
+                    " ..." if len(unsettled) > 5 else "")
     stages["captures"] = time.perf_counter() - t_stage
     t_stage = time.perf_counter()
 
@@ -192,6 +201,7 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
     stages["assemble"] = time.perf_counter() - t_stage
     summary = summarise(arrays, usable, time.perf_counter() - t0)
     summary["stage_s"] = {k: round(v, 1) for k, v in stages.items()}
+    summary["unsettled"] = len(unsettled)
     summary["file"] = str(out)
     return out, summary
 

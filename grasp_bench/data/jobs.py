@@ -113,26 +113,28 @@ def job_args(args: tuple[str, str, str, str], kind: str
         work, kind, name, index)
 
 
-def capture_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool]:
-    """Capture (object, index) and store the processed cloud; returns (name, index, usable)."""
+def capture_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool, bool]:
+    """Capture (object, index) and store the processed cloud; returns (name, index, usable,
+    settled: whether the object came to rest in the drop before the capture)."""
     from grasp_bench.sensing.capture import capture, capture_seed
     from grasp_bench.sensing.preprocess import normalise
 
     cat_dir, _, res, name, index, out = job_args(args, "capture")
     if (done := finished(out)) is not None:
-        return name, index, bool(done["usable"])
+        return name, index, bool(done["usable"]), bool(done["settled"])
     cat = catalogue_at(cat_dir)
     cap = capture(cat, name, res.capture, capture_seed(res.cfg.master_seed, name, index))
     p = cap.processed
     data: dict[str, Any] = {"usable": p.points is not None, "n_raw": cap.raw.shape[0],
                             "reason": p.discarded or "", "filled": p.filled,
-                            "object_pose": cap.placement.pose, "camera_pose": cap.camera_pose}
+                            "object_pose": cap.placement.pose, "camera_pose": cap.camera_pose,
+                            "settled": bool(cap.placement.settled)}
     if p.points is not None and p.normals is not None:
         _, centre, scale = normalise(p.points)
         data.update(points=p.points, normals=p.normals, centre=centre.astype(np.float32),
                     scale=np.float32(scale))
     save_job(out, data)
-    return name, index, bool(data["usable"])
+    return name, index, bool(data["usable"]), bool(data["settled"])
 
 
 def label_job(args: tuple[str, str, str, str]) -> tuple[str, int, int]:

@@ -36,6 +36,7 @@ import tarfile
 import tempfile
 import zlib
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import IO, Any
 from urllib.parse import urlparse
@@ -378,6 +379,30 @@ def _check_members(members: list[tarfile.TarInfo], top: str | None) -> str | Non
     return None
 
 
+def _members_within(tar: tarfile.TarFile, archive: Path, limits: ExtractLimits
+                    ) -> list[tarfile.TarInfo]:
+    """The archive's members, read one header at a time and refused (a DownloadError that
+    keeps the verified archive, so that a larger limit can be given) as soon as they pass
+    the limits."""
+    cap = min(limits.max_bytes,
+              max(limits.small, limits.max_expansion * archive.stat().st_size))
+    members: list[tarfile.TarInfo] = []
+    total = 0
+    for m in tar:
+        members.append(m)
+        total += m.size if m.isfile() else 0
+        if len(members) > limits.max_members:
+            raise DownloadError(f"{archive}: more than {limits.max_members} members "
+                                "(--max-members); nothing was extracted")
+        if total > cap:
+            raise DownloadError(
+                f"{archive}: unpacks to more than {cap / 1e6:.1f} MB ({limits.max_expansion:g} "
+                f"times its {archive.stat().st_size / 1e6:.3g} MB, at most "
+                f"{limits.max_bytes / 2**30:g} GiB: --max-expansion, --max-extracted-gib); "
+                "nothing was extracted, the verified archive is kept")
+    return members
+
+
 def _check_links(root: Path) -> str | None:
     """Why an extracted tree is unsafe (a symlink that resolves outside ``root``), or None.
     Catches what judging each link on its own cannot: a link that climbs through another."""
@@ -428,7 +453,23 @@ def _swap_in(new: Path, target: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def extract_archive(archive: Path, target: Path, sha256: str) -> Path:
+@dataclass(frozen=True)
+class ExtractLimits:
+    """How much an archive may unpack to, checked from its member headers as they are read,
+    before anything is written: a registered sha256 proves the archive is the one published,
+    not that it is safe to unpack (a 306 KB archive can hold 300 MB of zeros). The defaults
+    are far above a dataset archive's (HDF5 of floats compresses 1.1-3 times)."""
+
+    #: At most this many bytes in all ...
+    max_bytes: int = 64 * 2**30
+    #: ... and at most this many times the archive's own size (or 64 MiB, whichever is more).
+    max_expansion: float = 50.0
+    max_members: int = 100_000
+    small: int = 64 * 2**20
+
+
+def extract_archive(archive: Path, target: Path, sha256: str,
+                    limits: ExtractLimits = ExtractLimits()) -> Path:
     """Extract ``archive`` (tar, tar.gz), whose sha256 is ``sha256``, into the folder
     ``target`` and return it.
 
@@ -453,7 +494,7 @@ def extract_archive(archive: Path, target: Path, sha256: str) -> Path:
                                     dir=target.parent))
         try:
             with tarfile.open(archive, "r:*") as tar:
-                members = tar.getmembers()
+                members = _members_within(tar, archive, limits)
                 top = _single_top(members)
                 why = _check_members(members, top)
                 if why is not None:
@@ -490,7 +531,7 @@ def extract_archive(archive: Path, target: Path, sha256: str) -> Path:
 
 
 def download(name_or_spec: str, dir: str | Path, registry: str | Path | Registry | None = None,
-             progress: bool = True) -> Path:
+             progress: bool = True, limits: ExtractLimits = ExtractLimits()) -> Path:
     """Fetch and verify every file of a published dataset version into ``dir``; extract
     archives into ``dir/X/``.
 
@@ -500,6 +541,7 @@ def download(name_or_spec: str, dir: str | Path, registry: str | Path | Registry
     dir : the folder for the files (created if missing).
     registry : a registry file or object (default: the one shipped with grasp_bench).
     progress : show progress bars on stderr (only on a terminal).
+    limits : how much an archive may unpack to (ExtractLimits).
 
     Returns
     -------
@@ -526,7 +568,7 @@ def download(name_or_spec: str, dir: str | Path, registry: str | Path | Registry
             results.append(path)
             continue
         try:
-            results.append(extract_archive(path, folder / stem, file.sha256))
+            results.append(extract_archive(path, folder / stem, file.sha256, limits))
         except _BadArchive as exc:  # only a bad archive goes; one that did not fit stays
             path.unlink(missing_ok=True)
             raise DownloadError(f"{exc}; {path.name} was removed") from None
