@@ -134,15 +134,11 @@ def real_job(args: tuple[str, str, str, str]) -> tuple[str, int, bool]:
     return entry.file, index, bool(result["usable"])
 
 
-def generate_real(folder: str | Path, out_dir: str | Path, *, runner: Runner | None = None
-                  ) -> tuple[Path, dict[str, Any]]:
-    """A dataset from a folder of real captures and its ``manifest.toml`` (see RealConfig),
-    through the same preprocessing and labeller; resumable like ``generate``."""
+def load_manifest(folder: str | Path) -> RealConfig:
+    """The ``manifest.toml`` of a folder of real captures, checked: every key and value
+    (RealConfig), and every file it names present in the folder."""
     from grasp_bench.config import from_dict, load_toml
-    from grasp_bench.labelling.annealing import load_label_config
-    from grasp_bench.sensing.capture import load_capture_config
 
-    runner = runner or Runner()
     folder = Path(folder)
     manifest = folder / "manifest.toml"
     if not manifest.is_file():
@@ -152,6 +148,19 @@ def generate_real(folder: str | Path, out_dir: str | Path, *, runner: Runner | N
         for f in (c.file, c.pose, c.intrinsics):
             if f and not (folder / f).is_file():
                 raise ConfigError(f"{manifest}: {f} not found in {folder}")
+    return real
+
+
+def generate_real(folder: str | Path, out_dir: str | Path, *, runner: Runner | None = None
+                  ) -> tuple[Path, dict[str, Any]]:
+    """A dataset from a folder of real captures and its ``manifest.toml`` (see RealConfig),
+    through the same preprocessing and labeller; resumable like ``generate``."""
+    from grasp_bench.labelling.annealing import load_label_config
+    from grasp_bench.sensing.capture import load_capture_config
+
+    runner = runner or Runner()
+    folder = Path(folder)
+    real = load_manifest(folder)
     label = load_label_config(real.label_preset)
     config_json = canonical_json({"real": dataclasses.asdict(real),
                                   "capture": dataclasses.asdict(
