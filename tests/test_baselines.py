@@ -113,7 +113,7 @@ def test_a_file_that_is_not_a_checkpoint_is_one_line(trained, tiny_dataset, tmp_
     torch.save(blob, tmp_path / "future.pt")
     expect = {"garbage.pt": "not a checkpoint", "empty.pt": "not a checkpoint",
               "list.pt": "not a checkpoint", "other.pt": "not a grasp_bench checkpoint",
-              "future.pt": "network settings"}
+              "future.pt": "network settings", "/dev/null": "not a checkpoint"}
     for name, text in expect.items():
         r = CliRunner().invoke(main, ["baseline", "ablated", "--dataset",
                                       str(tiny_dataset[0]), "--checkpoint",
