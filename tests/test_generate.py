@@ -55,13 +55,19 @@ def test_same_hash_twice_with_one_and_two_workers_and_on_dask(catalogue, tiny, t
     assert content_hash(arrays) == attrs["content_hash"]
 
 
-def test_kill_minus_nine_then_resume_gives_the_same_bytes(tiny, tmp_path):
+def _start_tiny(out: Path) -> tuple[subprocess.Popen, Path, list[str], dict[str, str]]:
+    """`grasp-bench generate --preset tiny --out OUT` started in a subprocess: the process,
+    its jobs folder, and the command and environment to run it again."""
     cmd = [sys.executable, "-m", "grasp_bench.cli", "generate", "--preset", "tiny",
-           "--out", str(tmp_path)]
+           "--out", str(out)]
     env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
     proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
-    jobs = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.5.0.work") / "jobs"
+    return proc, output_path(out, TINY).with_name("grasp_bench-tiny-v0.5.0.work") / "jobs", cmd, env
+
+
+def test_kill_minus_nine_then_resume_gives_the_same_bytes(tiny, tmp_path):
+    proc, jobs, cmd, env = _start_tiny(tmp_path)
     deadline = time.time() + 120
     while time.time() < deadline and (not jobs.exists() or len(list(jobs.glob("*.npz"))) < 6):
         time.sleep(0.05)
@@ -80,12 +86,7 @@ def test_kill_minus_nine_in_a_later_stage_then_resume_gives_the_same_bytes(tiny,
                                                                          stage):
     """Killed once the stage's first job file is written (every earlier stage done), then
     run again to the end."""
-    cmd = [sys.executable, "-m", "grasp_bench.cli", "generate", "--preset", "tiny",
-           "--out", str(tmp_path)]
-    env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
-    jobs = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.5.0.work") / "jobs"
-    proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
+    proc, jobs, cmd, env = _start_tiny(tmp_path)
     deadline = time.time() + 180
     while time.time() < deadline and proc.poll() is None and not (
             jobs.exists() and any(jobs.glob(f"{stage}-*.npz"))):
@@ -129,12 +130,7 @@ def test_a_damaged_or_swapped_job_file_is_redone_to_the_same_bytes(catalogue, ti
 
 
 def test_a_second_generation_into_the_same_output_is_refused_while_the_first_runs(tmp_path):
-    cmd = [sys.executable, "-m", "grasp_bench.cli", "generate", "--preset", "tiny",
-           "--out", str(tmp_path)]
-    env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
-    lock = output_path(tmp_path, TINY).with_name("grasp_bench-tiny-v0.5.0.work") / "jobs"
-    first = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
-                             stderr=subprocess.DEVNULL)
+    first, lock, cmd, env = _start_tiny(tmp_path)  # the jobs folder: made under the lock
     try:
         deadline = time.time() + 120
         while time.time() < deadline and not lock.exists():
