@@ -42,17 +42,6 @@ def test_validate_accepts_a_box_and_refuses_broken_meshes():
         meshes.validate(trimesh.Trimesh())
 
 
-def test_repair_fixes_inverted_winding_and_split_vertices():
-    box = trimesh.creation.box((0.1, 0.1, 0.1))
-    # Unmerge every vertex (as STL files store them) and flip all faces.
-    soup = trimesh.Trimesh(box.vertices[box.faces].reshape(-1, 3),
-                           np.arange(len(box.faces) * 3).reshape(-1, 3)[:, ::-1], process=False)
-    assert not soup.is_watertight
-    fixed = meshes.repair(soup)
-    meshes.validate(fixed)
-    assert fixed.volume == pytest.approx(1e-3, rel=1e-6)
-
-
 def test_support_margin_signs():
     box = meshes.canonicalise(trimesh.creation.box((0.1, 0.06, 0.02)))
     assert meshes.support_margin(box) == pytest.approx(0.03, abs=1e-5)

@@ -151,8 +151,14 @@ def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
     report = import_meshes(folder, out, manifest=manifest, scale=scale)
     if as_json:
         _emit_json({"imported": [e.name for e in report.catalogue.entries],
-                    "failed": [{"file": f, "reason": r} for f, r in report.failures]})
+                    "failed": [{"file": f, "reason": r} for f, r in report.failures],
+                    "repaired": [{"file": f, "steps": list(steps),
+                                  "moved_mm": round(1000 * moved, 3)}
+                                 for f, steps, moved in report.repairs]})
     else:
+        for file, steps, moved in report.repairs:
+            click.echo(f"repaired {file}: {'; '.join(steps)} (surface moved at most "
+                       f"{1000 * moved:.2f} mm)")
         for file, reason in report.failures:
             click.echo(f"skipped {file}: {reason}", err=True)
         click.echo(f"imported {len(report.catalogue)} mesh(es) into {out}, "

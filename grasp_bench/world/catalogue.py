@@ -476,6 +476,8 @@ class ImportReport:
 
     catalogue: Catalogue
     failures: tuple[tuple[str, str], ...]
+    #: (file, the repair steps taken, how far the surface moved in metres) per repaired mesh.
+    repairs: tuple[tuple[str, tuple[str, ...], float], ...] = ()
 
 
 def read_import_manifest(path: str | Path) -> list[ImportSpec]:
@@ -510,12 +512,14 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
                   scale: float = 1.0, cfg: CatalogueConfig | None = None) -> ImportReport:
     """Import a folder of a lab's own meshes (OBJ/STL/PLY/GLB) as a catalogue in ``out``.
 
-    Each mesh is repaired where trimesh can (merge vertices, fix winding, fill small holes),
-    scaled (``scale`` times the row's own), turned to its most probable resting pose, and
-    re-centred. A mesh that cannot be made usable is reported as ``(file, reason)`` and
-    skipped; the others still import.
+    Each mesh is scaled (``scale`` times the row's own), repaired (world/repair.py: split
+    non-manifold edges and vertices, drop degenerate and duplicate faces and loose debris,
+    fix the winding, fill holes, or remesh within a tolerance), turned to its most probable
+    resting pose, and re-centred. A mesh that cannot be made usable is reported as
+    ``(file, reason)`` and skipped; the others still import.
     """
     from grasp_bench.world import meshes
+    from grasp_bench.world.repair import repair as repair_mesh
 
     folder = Path(folder)
     if not folder.is_dir():
@@ -540,6 +544,7 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
         cfg = load_recipe(recipe) if recipe.exists() else CatalogueConfig()
     built: list[_Built] = []
     failures: list[tuple[str, str]] = []
+    repairs: list[tuple[str, tuple[str, ...], float]] = []
     names: set[str] = set()
     for spec in progress(specs, desc="importing meshes", unit="mesh"):
         name = spec.name or Path(spec.file).stem
@@ -550,9 +555,13 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
             if name in names:
                 raise BadMeshError(f"duplicate object name {name!r}")
             mesh = meshes.load_mesh_file(folder / spec.file)
-            mesh = meshes.repair(mesh)
-            meshes.validate(mesh)
-            mesh.apply_scale(scale * spec.scale)
+            mesh.apply_scale(scale * spec.scale)  # first: the remesh tolerance is in metres
+            fixed = repair_mesh(mesh)
+            mesh = fixed.mesh
+            try:
+                meshes.validate(mesh)
+            except BadMeshError as exc:
+                raise BadMeshError(f"{fixed.found.describe()}: {exc}") from None
             meshes.validate(mesh)
             mesh.apply_transform(meshes.rest_pose(mesh))
             density = spec.density or cfg.densities.get(spec.class_name) or 500.0
@@ -561,14 +570,15 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
                         seed=0, density=float(density), cfg=cfg,
                         source=f"file:{spec.file}", licence="as the source file")
         except BadMeshError as exc:
-            failures.append((spec.file, str(exc)))
-            log.warning("%s: %s", spec.file, exc)
+            failures.append((spec.file, str(exc)))  # said once, by the caller
             continue
         names.add(name)
         built.append(b)
+        if fixed.steps:
+            repairs.append((spec.file, fixed.steps, fixed.hausdorff))
     if not built:
-        return ImportReport(Catalogue(out, [], {}), tuple(failures))
+        return ImportReport(Catalogue(out, [], {}), tuple(failures), tuple(repairs))
     cat = _write_catalogue(out, built, None, None,
                            extra_meta={"name": f"imported:{folder.name}",
                                        "imported_from": str(folder)})
-    return ImportReport(cat, tuple(failures))
+    return ImportReport(cat, tuple(failures), tuple(repairs))

@@ -1,5 +1,6 @@
-"""Mesh-level geometry of the object catalogue: conversion, repair, validation, resting pose,
-convex decomposition for physics, and the deterministic files (and sha256) of a mesh.
+"""Mesh-level geometry of the object catalogue: conversion, validation, resting pose, convex
+decomposition for physics, and the deterministic files (and sha256) of a mesh (repair:
+world/repair.py).
 
 Everything here works on ``trimesh.Trimesh`` and ``manifold3d.Manifold`` objects in metres,
 in the object frame: z up, resting on z = 0, centre of mass at x = y = 0.
@@ -87,23 +88,6 @@ def validate(mesh: trimesh.Trimesh, min_volume: float = 1e-9) -> None:
         raise BadMeshError(f"zero volume ({volume:.3g} m^3, need at least {min_volume:g})")
     if not mesh.is_volume:
         raise BadMeshError("not a consistent solid (inconsistent winding or self-intersecting)")
-
-
-def repair(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    """Repair what trimesh can: merge vertices, drop degenerate and duplicate faces, fix winding
-    and normals, fill small holes. Non-finite vertices are refused first (BadMeshError)."""
-    if len(mesh.vertices) and not np.isfinite(mesh.vertices).all():
-        raise BadMeshError("vertices contain NaN or infinite values")
-    mesh = mesh.copy()
-    mesh.merge_vertices()
-    mesh.update_faces(mesh.nondegenerate_faces())
-    mesh.update_faces(mesh.unique_faces())
-    mesh.remove_unreferenced_vertices()
-    if len(mesh.faces) == 0:
-        return mesh
-    mesh.fill_holes()
-    mesh.fix_normals()
-    return mesh
 
 
 def rest_pose(mesh: trimesh.Trimesh) -> np.ndarray:
