@@ -12,7 +12,7 @@ from click.testing import CliRunner
 from grasp_bench.cli import main
 from grasp_bench.errors import ConfigError
 from grasp_bench.world import meshes
-from grasp_bench.world.catalogue import Catalogue, import_meshes
+from grasp_bench.world.catalogue import Catalogue, import_meshes, read_import_manifest
 
 
 @pytest.fixture()
@@ -140,3 +140,42 @@ def test_import_with_nothing_usable_writes_nothing(tmp_path):
     (tmp_path / "manifest.toml").write_text('[[objects]]\nfile = "empty.obj"\nclass = "box"\n')
     report = import_meshes(tmp_path, tmp_path / "out")
     assert len(report.failures) == 1 and not (tmp_path / "out").exists()
+
+
+def _bottle():
+    """A bottle standing along the file's +z: a body and a neck, taller than wide."""
+    body = trimesh.creation.cylinder(radius=0.035, height=0.18, sections=48)
+    neck = trimesh.creation.cylinder(radius=0.012, height=0.06, sections=32)
+    neck.apply_translation((0, 0, 0.12))
+    return trimesh.boolean.union([body, neck], engine="manifold")
+
+
+@pytest.mark.parametrize("pose,standing", [("as-is", True), ("stable", False)])
+def test_a_bottle_stored_standing_stays_standing_as_is(tmp_path, pose, standing):
+    folder = tmp_path / "scans"
+    folder.mkdir()
+    _bottle().export(folder / "bottle.stl")
+    (folder / "manifest.toml").write_text(
+        f'pose = "{pose}"\n[[objects]]\nfile = "bottle.stl"\nclass = "vertical_cylinder"\n'
+        'mass = 0.25\n')
+    r = CliRunner().invoke(main, ["objects", "import", str(folder), "--out",
+                                  str(tmp_path / "out"), "--json"])
+    assert r.exit_code == 0, r.output
+    entry = Catalogue.load(tmp_path / "out").entries[0]
+    tall = entry.extents[2] > max(entry.extents[:2])
+    assert tall == standing, entry.extents
+    assert entry.mass == pytest.approx(0.25, rel=1e-3)  # the manifest's mass, not a density's
+    turned = json.loads(r.stdout)["up_axis_turned"]
+    assert (turned == []) == standing and all(t["degrees"] > 10 for t in turned)
+
+
+def test_pose_and_mass_are_checked_in_the_manifest(tmp_path):
+    for text, word in (('pose = "upright"\n', "pose"),
+                       ('[[objects]]\nfile = "a.stl"\nclass = "box"\nmass = 1\ndensity = 2\n',
+                        "both density and mass"),
+                       ('colour = "red"\n', "unknown top-level")):
+        (tmp_path / "manifest.toml").write_text(
+            text + ('[[objects]]\nfile = "a.stl"\nclass = "box"\n' if "objects" not in text
+                    else ""))
+        with pytest.raises(ConfigError, match=word):
+            read_import_manifest(tmp_path / "manifest.toml")

@@ -154,11 +154,15 @@ def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
                     "failed": [{"file": f, "reason": r} for f, r in report.failures],
                     "repaired": [{"file": f, "steps": list(steps),
                                   "moved_mm": round(1000 * moved, 3)}
-                                 for f, steps, moved in report.repairs]})
+                                 for f, steps, moved in report.repairs],
+                    "up_axis_turned": [{"file": f, "degrees": d} for f, d in report.turned]})
     else:
         for file, steps, moved in report.repairs:
             click.echo(f"repaired {file}: {'; '.join(steps)} (surface moved at most "
                        f"{1000 * moved:.2f} mm)")
+        for file, degrees in report.turned:
+            click.echo(f"turned {file}: its resting pose tilts the file's up axis by "
+                       f"{degrees:g} degrees")
         for file, reason in report.failures:
             click.echo(f"skipped {file}: {reason}", err=True)
         click.echo(f"imported {len(report.catalogue)} mesh(es) into {out}, "

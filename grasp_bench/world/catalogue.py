@@ -459,6 +459,10 @@ def compare_manifests(built: Catalogue, reference: Catalogue) -> list[str]:
 # --------------------------------------------------------------------------- importing
 
 
+#: A resting pose that turns the file's up axis by more than this (degrees) is reported.
+UP_AXIS_CHANGED = 10.0
+
+
 @dataclass(frozen=True)
 class ImportSpec:
     """One row of an import manifest: which file, which class, and optional overrides."""
@@ -468,6 +472,12 @@ class ImportSpec:
     name: str = ""
     scale: float = 1.0
     density: float = 0.0
+    #: kg: the object's real mass (its density follows from the repaired volume); 0: from
+    #: the density.
+    mass: float = 0.0
+    #: "as-is" (the file's up axis kept), "stable" (the most probable resting pose), or ""
+    #: for the manifest's default (``pose = ...`` at its top; "as-is" when not given).
+    pose: str = ""
 
 
 @dataclass(frozen=True)
@@ -478,16 +488,30 @@ class ImportReport:
     failures: tuple[tuple[str, str], ...]
     #: (file, the repair steps taken, how far the surface moved in metres) per repaired mesh.
     repairs: tuple[tuple[str, tuple[str, ...], float], ...] = ()
+    #: (file, degrees) for each mesh whose resting pose turned its file's up axis.
+    turned: tuple[tuple[str, float], ...] = ()
 
 
 def read_import_manifest(path: str | Path) -> list[ImportSpec]:
     """Read an import manifest (TOML): ``[[objects]]`` rows with ``file`` and ``class``, and
-    optional ``name``, ``scale`` (e.g. 0.001 for millimetres) and ``density`` (kg/m^3)."""
+    optional ``name``, ``scale`` (e.g. 0.001 for millimetres), ``density`` (kg/m^3) or
+    ``mass`` (kg), and ``pose``; a top-level ``pose`` is the default of the rows."""
+    import dataclasses
+
+    from grasp_bench.world.meshes import POSES
+
     path = Path(path)
     data = load_toml(path)
     rows = data.get("objects")
     if not isinstance(rows, list) or not rows:
         raise ConfigError(f"{path}: expected one or more [[objects]] tables with file and class")
+    unknown = sorted(set(data) - {"objects", "pose"})
+    if unknown:
+        raise ConfigError(f"{path}: unknown top-level key(s) {', '.join(unknown)}; valid: "
+                          "objects, pose")
+    default_pose = data.get("pose", "as-is")
+    if default_pose not in POSES:
+        raise ConfigError(f"{path}: pose {default_pose!r} is not one of {', '.join(POSES)}")
     specs = []
     for i, row in enumerate(rows):
         if not isinstance(row, dict):
@@ -501,10 +525,17 @@ def read_import_manifest(path: str | Path) -> list[ImportSpec]:
         class_id(spec.class_name)
         if spec.name:
             check_name(spec.name, f"{path}: objects[{i}]")
-        if not spec.scale > 0 or spec.density < 0:
-            raise ConfigError(f"{path}: objects[{i}] needs scale > 0 and density >= 0 "
-                              f"(0 = the class density), found {spec.scale}, {spec.density}")
-        specs.append(spec)
+        if not spec.scale > 0 or spec.density < 0 or spec.mass < 0:
+            raise ConfigError(f"{path}: objects[{i}] needs scale > 0, density >= 0 and mass "
+                              f">= 0 (0 = from the class density), found {spec.scale}, "
+                              f"{spec.density}, {spec.mass}")
+        if spec.density and spec.mass:
+            raise ConfigError(f"{path}: objects[{i}] gives both density and mass; give one")
+        pose = spec.pose or default_pose
+        if pose not in POSES:
+            raise ConfigError(f"{path}: objects[{i}] pose {pose!r} is not one of "
+                              f"{', '.join(POSES)}")
+        specs.append(dataclasses.replace(spec, pose=pose))
     return specs
 
 
@@ -545,6 +576,7 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
     built: list[_Built] = []
     failures: list[tuple[str, str]] = []
     repairs: list[tuple[str, tuple[str, ...], float]] = []
+    turned: list[tuple[str, float]] = []
     names: set[str] = set()
     for spec in progress(specs, desc="importing meshes", unit="mesh"):
         name = spec.name or Path(spec.file).stem
@@ -563,8 +595,12 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
             except BadMeshError as exc:
                 raise BadMeshError(f"{fixed.found.describe()}: {exc}") from None
             meshes.validate(mesh)
-            mesh.apply_transform(meshes.rest_pose(mesh))
-            density = spec.density or cfg.densities.get(spec.class_name) or 500.0
+            rest = meshes.rest_pose(mesh, spec.pose)
+            mesh.apply_transform(rest)
+            if meshes.up_axis_change(rest) > UP_AXIS_CHANGED:
+                turned.append((spec.file, round(meshes.up_axis_change(rest), 1)))
+            density = (spec.mass / float(mesh.volume) if spec.mass
+                       else spec.density or cfg.densities.get(spec.class_name) or 500.0)
             b = _finish(mesh, name=name, class_name=spec.class_name, set_name="imported",
                         template="imported", parameters={"scale": scale * spec.scale},
                         seed=0, density=float(density), cfg=cfg,
@@ -577,8 +613,9 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
         if fixed.steps:
             repairs.append((spec.file, fixed.steps, fixed.hausdorff))
     if not built:
-        return ImportReport(Catalogue(out, [], {}), tuple(failures), tuple(repairs))
+        return ImportReport(Catalogue(out, [], {}), tuple(failures), tuple(repairs),
+                            tuple(turned))
     cat = _write_catalogue(out, built, None, None,
                            extra_meta={"name": f"imported:{folder.name}",
                                        "imported_from": str(folder)})
-    return ImportReport(cat, tuple(failures), tuple(repairs))
+    return ImportReport(cat, tuple(failures), tuple(repairs), tuple(turned))

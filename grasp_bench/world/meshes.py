@@ -24,6 +24,9 @@ if TYPE_CHECKING:
 #: floating-point noise in CSG cannot change a file's sha256.
 QUANTUM = 1e-6
 
+#: How an imported mesh comes to rest: its most probable pose, or the one nearest its file's.
+POSES = ("as-is", "stable")
+
 #: A vertex this close to the lowest z is part of the support patch (metres).
 SUPPORT_TOL = 1e-6
 
@@ -90,17 +93,34 @@ def validate(mesh: trimesh.Trimesh, min_volume: float = 1e-9) -> None:
         raise BadMeshError("not a consistent solid (inconsistent winding or self-intersecting)")
 
 
-def rest_pose(mesh: trimesh.Trimesh) -> np.ndarray:
-    """The most probable stable resting pose of ``mesh`` on a plane, as a (4, 4) transform.
+def rest_pose(mesh: trimesh.Trimesh, pose: str = "stable") -> np.ndarray:
+    """A stable resting pose of ``mesh`` on a plane, as a (4, 4) transform.
 
-    Uses trimesh's quasi-static stable-pose analysis (the probability of landing on each face
-    of the convex hull when dropped from a random orientation), then turns the mesh about z so
-    that its footprint's minimum-area rectangle is axis-aligned, the long side along x.
+    ``pose = "stable"``: the most probable way of resting, from trimesh's quasi-static
+    stable-pose analysis (the probability of landing on each face of the convex hull when
+    dropped from a random orientation), summed over the poses that tilt the file's up axis
+    alike (a cylinder's side facets are one way of lying). ``"as-is"``: the stable pose that keeps the file's up axis (+z) most
+    nearly up, the one a gentle drop from the file's orientation lands in: a bottle stored
+    standing stays standing. Either is then turned about z so that its footprint's
+    minimum-area rectangle is axis-aligned, the long side along x.
     """
     from trimesh.bounds import oriented_bounds_2D
 
+    if pose not in POSES:
+        raise BadMeshError(f"pose {pose!r} is not one of {', '.join(POSES)}")
     transforms, probs = mesh.compute_stable_poses(n_samples=1)
-    rest = np.asarray(transforms[int(np.argmax(probs))]) if len(transforms) else np.eye(4)
+    if not len(transforms):
+        rest = np.eye(4)
+    elif pose == "stable":
+        # Poses that tilt the file's up axis alike are one way of resting (a cylinder lies on
+        # any of its side facets): the likeliest way, then its likeliest pose.
+        tilt = np.round([t[2, 2] for t in transforms], 1)
+        ways = {k: float(np.sum(np.asarray(probs)[tilt == k])) for k in set(tilt.tolist())}
+        best = max(ways, key=lambda k: (ways[k], k))
+        among = np.flatnonzero(tilt == best)
+        rest = np.asarray(transforms[int(among[np.argmax(np.asarray(probs)[among])])])
+    else:  # the file's +z, turned by each pose: keep the one that leaves it most nearly up
+        rest = np.asarray(transforms[int(np.argmax([t[2, 2] for t in transforms]))])
     hull = np.asarray(mesh.convex_hull.vertices, dtype=np.float64)
     xy = (hull @ rest[:3, :3].T)[:, :2]
     to_rect, size = oriented_bounds_2D(xy)
@@ -110,6 +130,11 @@ def rest_pose(mesh: trimesh.Trimesh) -> np.ndarray:
         # Quarter turn so that the long side of the rectangle lies along x.
         yaw[:2, :2] = np.array([[0.0, -1.0], [1.0, 0.0]]) @ yaw[:2, :2]
     return yaw @ rest
+
+
+def up_axis_change(transform: np.ndarray) -> float:
+    """The angle (degrees) between a file's up axis (+z) before and after ``transform``."""
+    return float(np.degrees(np.arccos(np.clip(transform[2, 2], -1.0, 1.0))))
 
 
 def support_margin(mesh: trimesh.Trimesh, tol: float = SUPPORT_TOL) -> float:
