@@ -179,3 +179,27 @@ def test_pose_and_mass_are_checked_in_the_manifest(tmp_path):
                     else ""))
         with pytest.raises(ConfigError, match=word):
             read_import_manifest(tmp_path / "manifest.toml")
+
+
+def test_import_into_an_existing_catalogue_adds_and_refuses_clashes(mixed_folder, tmp_path,
+                                                                    catalogue):
+    import shutil
+
+    mine = tmp_path / "mine"
+    shutil.copytree(catalogue.root, mine)
+    before = len(Catalogue.load(mine))
+    r = CliRunner().invoke(main, ["objects", "import", str(mixed_folder), "--into", str(mine),
+                                  "--json"])
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout)["imported"] == ["box", "ball"]
+    grown = Catalogue.load(mine)
+    assert len(grown) == before + 2 and grown.entry("box").set == "imported"
+    assert grown.entry("mug_01").sha256 == catalogue.entry("mug_01").sha256
+    assert grown.meta["imports"][0]["objects"] == ["box", "ball"]
+    again = CliRunner().invoke(main, ["objects", "import", str(mixed_folder), "--into",
+                                      str(mine)])
+    assert again.exit_code == 2 and "already holds an object called 'box'" in again.stderr
+    assert len(Catalogue.load(mine)) == before + 2
+    committed = CliRunner().invoke(main, ["objects", "import", str(mixed_folder), "--into",
+                                          str(catalogue.root)])
+    assert committed.exit_code == 2 and "copy it first" in committed.stderr

@@ -137,20 +137,32 @@ def objects_build(recipe: Path | None, out: Path, workers: int, check_dir: Path 
 
 @objects.command("import")
 @click.argument("folder", type=click.Path(file_okay=False, path_type=Path))
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), required=True)
+@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="A new catalogue folder for the imported objects ...")
+@click.option("--into", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="... or an existing catalogue to add them to (e.g. a copy of "
+                   "object_meshes/), so that a dataset mixes both.")
 @click.option("--manifest", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Import manifest TOML (default: FOLDER/manifest.toml).")
 @click.option("--scale", type=float, default=1.0, show_default=True,
               help="Multiply every mesh's coordinates (e.g. 0.001 for millimetres).")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
-def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
-                   as_json: bool) -> None:
+def objects_import(folder: Path, out: Path | None, into: Path | None, manifest: Path | None,
+                   scale: float, as_json: bool) -> None:
     """Import a folder of OBJ/STL/PLY/GLB meshes mapped to classes by a small manifest."""
-    from grasp_bench.world.catalogue import import_meshes
+    from grasp_bench.world.catalogue import default_catalogue_dir, import_meshes
 
-    report = import_meshes(folder, out, manifest=manifest, scale=scale)
+    if (out is None) == (into is None):
+        raise GraspBenchError("give either --out NEW_FOLDER or --into EXISTING_CATALOGUE")
+    if into is not None and into.resolve() == default_catalogue_dir().resolve():
+        raise GraspBenchError(f"{into} is the committed catalogue; copy it first (cp -r "
+                              f"{into} my_catalogue) and import --into the copy")
+    target = out if out is not None else into
+    assert target is not None
+    report = import_meshes(folder, target, manifest=manifest, scale=scale,
+                           into=into is not None)
     if as_json:
-        _emit_json({"imported": [e.name for e in report.catalogue.entries],
+        _emit_json({"imported": list(report.imported),
                     "failed": [{"file": f, "reason": r} for f, r in report.failures],
                     "repaired": [{"file": f, "steps": list(steps),
                                   "moved_mm": round(1000 * moved, 3)}
@@ -165,9 +177,9 @@ def objects_import(folder: Path, out: Path, manifest: Path | None, scale: float,
                        f"{degrees:g} degrees")
         for file, reason in report.failures:
             click.echo(f"skipped {file}: {reason}", err=True)
-        click.echo(f"imported {len(report.catalogue)} mesh(es) into {out}, "
+        click.echo(f"imported {len(report.imported)} mesh(es) into {target}, "
                    f"{len(report.failures)} refused")
-    if not report.catalogue.entries:
+    if not report.imported:
         sys.exit(EXIT_USER_ERROR)
 
 

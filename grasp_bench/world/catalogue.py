@@ -440,6 +440,24 @@ def _write_catalogue(out: Path, built: Sequence[_Built], cfg: CatalogueConfig | 
     return Catalogue(out, entries, meta)
 
 
+def _extend_catalogue(base: Catalogue, built: Sequence[_Built], source: str) -> Catalogue:
+    """Add imported objects to the catalogue ``base``: their files written, then its
+    manifest rewritten with the old rows and the new (the objects' sha256 with them), the
+    import recorded in ``imports``. Objects already there are left as they are."""
+    from grasp_bench.files import write_atomic
+
+    for b in built:
+        write_atomic(base.root / "meshes" / f"{b.entry.name}.ply", b.mesh_bytes)
+        write_atomic(base.root / "collision" / f"{b.entry.name}.obj", b.collision_text)
+    meta = dict(base.meta)
+    meta["imports"] = [*meta.get("imports", []),
+                       {"from": source, "objects": [b.entry.name for b in built]}]
+    entries = [*base.entries, *(b.entry for b in built)]
+    doc = dict(meta, objects=[e.to_json() for e in entries])
+    write_atomic(base.root / "manifest.json", json.dumps(doc, indent=1) + "\n")
+    return Catalogue(base.root, entries, meta)
+
+
 def compare_manifests(built: Catalogue, reference: Catalogue) -> list[str]:
     """One line per object whose sha256 (mesh or collision) differs, or that is missing."""
     lines = []
@@ -490,6 +508,8 @@ class ImportReport:
     repairs: tuple[tuple[str, tuple[str, ...], float], ...] = ()
     #: (file, degrees) for each mesh whose resting pose turned its file's up axis.
     turned: tuple[tuple[str, float], ...] = ()
+    #: The names of the objects this import added.
+    imported: tuple[str, ...] = ()
 
 
 def read_import_manifest(path: str | Path) -> list[ImportSpec]:
@@ -540,7 +560,8 @@ def read_import_manifest(path: str | Path) -> list[ImportSpec]:
 
 
 def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path | None = None,
-                  scale: float = 1.0, cfg: CatalogueConfig | None = None) -> ImportReport:
+                  scale: float = 1.0, cfg: CatalogueConfig | None = None,
+                  into: bool = False) -> ImportReport:
     """Import a folder of a lab's own meshes (OBJ/STL/PLY/GLB) as a catalogue in ``out``.
 
     Each mesh is scaled (``scale`` times the row's own), repaired (world/repair.py: split
@@ -562,9 +583,13 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
             "mesh giving file = \"...\" and class = \"...\" (see README)"
         )
     out = Path(out)
-    if (out / "manifest.json").exists():
+    base: Catalogue | None = None
+    if into:
+        base = Catalogue.load(out)  # a clear error when there is no catalogue there
+    elif (out / "manifest.json").exists():
         raise ConfigError(
-            f"{out}: already holds a catalogue (manifest.json); import into a new folder"
+            f"{out}: already holds a catalogue (manifest.json); import into a new folder, "
+            "or add to it with --into"
         )
     if not scale > 0:
         raise ConfigError(f"scale must be positive, found {scale}")
@@ -578,6 +603,7 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
     repairs: list[tuple[str, tuple[str, ...], float]] = []
     turned: list[tuple[str, float]] = []
     names: set[str] = set()
+    taken = {e.name for e in base.entries} if base is not None else set()
     for spec in progress(specs, desc="importing meshes", unit="mesh"):
         name = spec.name or Path(spec.file).stem
         try:
@@ -586,6 +612,9 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
                                    "allowed; set name = \"...\" in the manifest")
             if name in names:
                 raise BadMeshError(f"duplicate object name {name!r}")
+            if name in taken:
+                raise BadMeshError(f"{out} already holds an object called {name!r}; set "
+                                   "name = \"...\" in the manifest")
             mesh = meshes.load_mesh_file(folder / spec.file)
             mesh.apply_scale(scale * spec.scale)  # first: the remesh tolerance is in metres
             fixed = repair_mesh(mesh)
@@ -615,7 +644,11 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
     if not built:
         return ImportReport(Catalogue(out, [], {}), tuple(failures), tuple(repairs),
                             tuple(turned))
-    cat = _write_catalogue(out, built, None, None,
-                           extra_meta={"name": f"imported:{folder.name}",
-                                       "imported_from": str(folder)})
-    return ImportReport(cat, tuple(failures), tuple(repairs), tuple(turned))
+    if base is not None:
+        cat = _extend_catalogue(base, built, str(folder))
+    else:
+        cat = _write_catalogue(out, built, None, None,
+                               extra_meta={"name": f"imported:{folder.name}",
+                                           "imported_from": str(folder)})
+    return ImportReport(cat, tuple(failures), tuple(repairs), tuple(turned),
+                        tuple(b.entry.name for b in built))

@@ -99,10 +99,11 @@ def rest_pose(mesh: trimesh.Trimesh, pose: str = "stable") -> np.ndarray:
     ``pose = "stable"``: the most probable way of resting, from trimesh's quasi-static
     stable-pose analysis (the probability of landing on each face of the convex hull when
     dropped from a random orientation), summed over the poses that tilt the file's up axis
-    alike (a cylinder's side facets are one way of lying). ``"as-is"``: the stable pose that keeps the file's up axis (+z) most
-    nearly up, the one a gentle drop from the file's orientation lands in: a bottle stored
-    standing stays standing. Either is then turned about z so that its footprint's
-    minimum-area rectangle is axis-aligned, the long side along x.
+    alike (a cylinder's side facets are one way of lying). ``"as-is"``: the stable pose
+    that keeps the file's up axis (+z) most nearly up, the one a gentle drop from the file's
+    orientation lands in: a bottle stored standing stays standing. Either is then turned
+    about z so that its footprint's minimum-area rectangle is axis-aligned, the long side
+    along x.
     """
     from trimesh.bounds import oriented_bounds_2D
 
