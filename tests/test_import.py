@@ -203,3 +203,41 @@ def test_import_into_an_existing_catalogue_adds_and_refuses_clashes(mixed_folder
     committed = CliRunner().invoke(main, ["objects", "import", str(mixed_folder), "--into",
                                           str(catalogue.root)])
     assert committed.exit_code == 2 and "copy it first" in committed.stderr
+
+
+def test_a_dataset_from_an_extended_catalogue_is_scored_and_verified_without_it(
+        tmp_path, catalogue):
+    """The dataset records its catalogue (path and manifest sha256): score and verify find
+    it without --catalogue, and name it when it has gone."""
+    import dataclasses
+    import shutil
+
+    from grasp_bench.data.generate import generate
+    from grasp_bench.data.h5io import read, read_attrs
+    from grasp_bench.data.recipe import load_generate_config
+    from grasp_bench.scoring.references import oracle_predictions
+
+    mine = tmp_path / "mine"
+    shutil.copytree(catalogue.root, mine)
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    trimesh.creation.box((0.09, 0.06, 0.05)).export(scans / "crate.stl")
+    (scans / "manifest.toml").write_text(
+        '[[objects]]\nfile = "crate.stl"\nclass = "box"\nname = "aaa_crate"\n')
+    assert CliRunner().invoke(main, ["objects", "import", str(scans), "--into",
+                                     str(mine)]).exit_code == 0
+    cfg = dataclasses.replace(load_generate_config("tiny"), objects="all")
+    path, _ = generate(Catalogue.load(mine), cfg, tmp_path / "data")
+    attrs = read_attrs(path)
+    assert attrs["catalogue"] == str(mine.resolve()) and len(attrs["catalogue_manifest_sha256"])
+    assert "aaa_crate" in read(path)[0]["objects"]["name"].astype(str)  # an imported object
+    pred = oracle_predictions(path, "test", tmp_path / "oracle.h5")
+    score = CliRunner().invoke(main, ["score", str(pred), "--dataset", str(path), "--top-k",
+                                      "1"])
+    assert score.exit_code == 0, score.output
+    verify = CliRunner().invoke(main, ["verify", str(path), "--samples", "2"])
+    assert verify.exit_code == 0 and "regenerate identically" in verify.output, verify.output
+    shutil.move(mine, tmp_path / "moved")
+    gone = CliRunner().invoke(main, ["verify", str(path), "--samples", "1"])
+    assert gone.exit_code == 2 and str(mine.resolve()) in gone.stderr, gone.output
+    assert "pass --catalogue" in gone.stderr

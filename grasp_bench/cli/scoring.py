@@ -50,10 +50,10 @@ def score_cmd(predictions: Path, dataset: Path, split: str, physics: bool, robus
     from grasp_bench.files import write_atomic
     from grasp_bench.scoring.evaluate import Evaluator, ScoreConfig, score_json, score_table
     from grasp_bench.scoring.plots import score_plots
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.world.catalogue import catalogue_of
 
     ev = Evaluator(dataset, split)
-    cat = Catalogue.load(catalogue_dir) if physics else None
+    cat = catalogue_of(ev.attrs, catalogue_dir) if physics else None
     cfg = ScoreConfig(physics=physics, robust_k=robust_k, position_error=position_error,
                       rotation_error_deg=rotation_error, precision_k=precision_k)
     runner = Runner(workers)
@@ -106,7 +106,7 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
     from grasp_bench.files import write_atomic
     from grasp_bench.scoring.compare import compare, compare_table
     from grasp_bench.scoring.evaluate import Evaluator
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.world.catalogue import catalogue_of
 
     scores = []
     runner = Runner(workers)
@@ -121,8 +121,9 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
             if dataset is None:
                 raise GraspBenchError(f"{path} is a predictions file: pass --dataset to score "
                                       "it (or give its score JSON)")
-            scores.append(Evaluator(dataset, split).score(
-                path, catalogue=Catalogue.load(catalogue_dir), runner=runner))
+            ev = Evaluator(dataset, split)
+            scores.append(ev.score(path, catalogue=catalogue_of(ev.attrs, catalogue_dir),
+                                   runner=runner))
     finally:
         runner.close()
     result = compare(scores[0], scores[1])

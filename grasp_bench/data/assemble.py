@@ -161,8 +161,9 @@ def to_arrays(cols: Columns) -> dict[str, dict[str, np.ndarray]]:
 
 
 def dataset_attrs(name: str, version: str, config_json: str, master_seed: int,
-                  collision_mesh: str) -> dict[str, Any]:
-    """The root attributes of a dataset file: what it is, what made it, from which settings."""
+                  collision_mesh: str, catalogue: Catalogue | None = None) -> dict[str, Any]:
+    """The root attributes of a dataset file: what it is, what made it, from which settings,
+    and from which catalogue (``catalogue_record``; none for real captures)."""
     from grasp_bench import __version__
     from grasp_bench.config import config_hash
     from grasp_bench.data.schema import SCHEMA_VERSION
@@ -172,7 +173,23 @@ def dataset_attrs(name: str, version: str, config_json: str, master_seed: int,
             "grasp_bench_version": __version__, "git_revision": git_revision(),
             "config_json": config_json, "config_hash": config_hash(json.loads(config_json)),
             "master_seed": master_seed, "classes_json": json.dumps(list(CLASSES)),
-            "collision_mesh": collision_mesh}
+            "collision_mesh": collision_mesh, **catalogue_record(catalogue)}
+
+
+def catalogue_record(catalogue: Catalogue | None) -> dict[str, str]:
+    """The attributes that name a dataset's catalogue: ``catalogue`` ("committed" for the
+    shipped object_meshes/, so that the file does not depend on where a checkout lies; else
+    the folder's absolute path; "none" for real captures) and ``catalogue_manifest_sha256``
+    (of its manifest.json), by which score and verify find it again."""
+    from grasp_bench.files import file_sha256
+    from grasp_bench.world.catalogue import default_catalogue_dir
+
+    if catalogue is None:
+        return {"catalogue": "none", "catalogue_manifest_sha256": ""}
+    root = Path(catalogue.root).resolve()
+    where = "committed" if root == default_catalogue_dir().resolve() else str(root)
+    return {"catalogue": where,
+            "catalogue_manifest_sha256": file_sha256(root / "manifest.json")}
 
 
 def seed_key(name: str, index: int) -> int:

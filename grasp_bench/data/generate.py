@@ -197,7 +197,7 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
     from grasp_bench.data.h5io import write
 
     write(out, arrays, dataset_attrs(cfg.name, cfg.version, config_json, cfg.master_seed,
-                                     res.label.collision_mesh))
+                                     res.label.collision_mesh, catalogue))
     stages["assemble"] = time.perf_counter() - t_stage
     summary = summarise(arrays, usable, time.perf_counter() - t0)
     summary["stage_s"] = {k: round(v, 1) for k, v in stages.items()}

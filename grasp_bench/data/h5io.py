@@ -91,6 +91,22 @@ def read(path: str | Path, verify: bool = False) -> tuple[Arrays, dict[str, Any]
     return arrays, attrs
 
 
+def read_attrs(path: str | Path) -> dict[str, Any]:
+    """The root attributes of a dataset or predictions file, as plain values (unchecked:
+    ``read`` checks the whole file)."""
+    import h5py
+
+    path = Path(path)
+    if not path.is_file():
+        raise GraspBenchError(f"{path}: no such dataset file")
+    try:
+        with h5py.File(path, "r") as f:
+            return {k: _plain(v) for k, v in f.attrs.items()}
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
+        raise GraspBenchError(f"{path}: not a readable HDF5 file ({type(exc).__name__})"
+                              ) from None
+
+
 _VERIFIED: dict[tuple[str, int, int], str] = {}
 
 

@@ -117,6 +117,14 @@ ROOT_ATTRS: dict[str, str] = {
 }
 
 
+#: Root attributes that files made before them lack.
+OPTIONAL_ROOT_ATTRS: dict[str, str] = {
+    "catalogue": "the catalogue the dataset was made from: 'committed' (object_meshes/), a "
+                 "folder's absolute path, or 'none' (real captures); score and verify use it "
+                 "when no --catalogue is given",
+    "catalogue_manifest_sha256": "sha256 of that catalogue's manifest.json",
+}
+
 #: The root attributes stored as integers; every other one is a string.
 INT_ATTRS = frozenset({"master_seed"})
 
@@ -217,6 +225,7 @@ def schema_markdown() -> str:
              "content hash covers the values, not the chunking.", "",
              "## Root attributes", "", "| attribute | meaning |", "|---|---|"]
     lines += [f"| `{k}` | {v} |" for k, v in ROOT_ATTRS.items()]
+    lines += [f"| `{k}` | {v} (optional) |" for k, v in OPTIONAL_ROOT_ATTRS.items()]
     for g, fields in GROUPS.items():
         lines += _field_table(g, fields)
     lines += ["", "# predictions.h5", "",

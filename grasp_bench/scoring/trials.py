@@ -70,9 +70,9 @@ def execute(ev: Evaluator, ranked: dict[int, list[Any]], cfg: ScoreConfig,
     from dataclasses import asdict
 
     from grasp_bench.data.runner import Runner
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.world.catalogue import catalogue_of
 
-    cat = catalogue or Catalogue.load()
+    cat = catalogue or catalogue_of(ev.attrs)
     o = ev.arrays["objects"]
     clouds = ev.arrays["clouds"]
     master = int(ev.attrs["master_seed"])
