@@ -241,3 +241,11 @@ def test_a_dataset_from_an_extended_catalogue_is_scored_and_verified_without_it(
     gone = CliRunner().invoke(main, ["verify", str(path), "--samples", "1"])
     assert gone.exit_code == 2 and str(mine.resolve()) in gone.stderr, gone.output
     assert "pass --catalogue" in gone.stderr
+
+
+def test_import_with_two_workers_gives_the_same_catalogue(mixed_folder, tmp_path):
+    one = import_meshes(mixed_folder, tmp_path / "one")
+    two = import_meshes(mixed_folder, tmp_path / "two", workers=2)
+    assert [(e.name, e.sha256, e.collision_sha256) for e in one.catalogue.entries] == [
+        (e.name, e.sha256, e.collision_sha256) for e in two.catalogue.entries]
+    assert one.failures == two.failures and one.repairs == two.repairs

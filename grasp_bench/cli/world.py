@@ -146,9 +146,11 @@ def objects_build(recipe: Path | None, out: Path, workers: int, check_dir: Path 
               help="Import manifest TOML (default: FOLDER/manifest.toml).")
 @click.option("--scale", type=float, default=1.0, show_default=True,
               help="Multiply every mesh's coordinates (e.g. 0.001 for millimetres).")
+@click.option("--workers", type=click.IntRange(1, 256), default=1, show_default=True,
+              help="Meshes repaired and decomposed in parallel.")
 @click.option("--json", "as_json", is_flag=True, help="Print the report as JSON.")
 def objects_import(folder: Path, out: Path | None, into: Path | None, manifest: Path | None,
-                   scale: float, as_json: bool) -> None:
+                   scale: float, workers: int, as_json: bool) -> None:
     """Import a folder of OBJ/STL/PLY/GLB meshes mapped to classes by a small manifest."""
     from grasp_bench.world.catalogue import default_catalogue_dir, import_meshes
 
@@ -160,7 +162,7 @@ def objects_import(folder: Path, out: Path | None, into: Path | None, manifest: 
     target = out if out is not None else into
     assert target is not None
     report = import_meshes(folder, target, manifest=manifest, scale=scale,
-                           into=into is not None)
+                           into=into is not None, workers=workers)
     if as_json:
         _emit_json({"imported": list(report.imported),
                     "failed": [{"file": f, "reason": r} for f, r in report.failures],

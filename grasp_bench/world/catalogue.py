@@ -583,9 +583,40 @@ def read_import_manifest(path: str | Path) -> list[ImportSpec]:
     return specs
 
 
+def _import_one(job: tuple[str, ImportSpec, str, float, CatalogueConfig]
+                ) -> tuple[_Built | None, str, tuple[str, ...], float, float]:
+    """One mesh of an import: loaded, scaled, repaired, validated, rested, finished. Returns
+    (the built object or None, why it was refused, the repair steps, how far they moved the
+    surface (m), how far its resting pose tilts the file's up axis (degrees))."""
+    from grasp_bench.world import meshes
+    from grasp_bench.world.repair import repair as repair_mesh
+
+    path, spec, name, scale, cfg = job
+    try:
+        mesh = meshes.load_mesh_file(path)
+        mesh.apply_scale(scale * spec.scale)  # first: the remesh tolerance is in metres
+        fixed = repair_mesh(mesh)
+        mesh = fixed.mesh
+        try:
+            meshes.validate(mesh)
+        except BadMeshError as exc:
+            raise BadMeshError(f"{fixed.found.describe()}: {exc}") from None
+        rest = meshes.rest_pose(mesh, spec.pose)
+        mesh.apply_transform(rest)
+        density = (spec.mass / float(mesh.volume) if spec.mass
+                   else spec.density or cfg.densities.get(spec.class_name) or 500.0)
+        b = _finish(mesh, name=name, class_name=spec.class_name, set_name="imported",
+                    template="imported", parameters={"scale": scale * spec.scale},
+                    seed=0, density=float(density), cfg=cfg,
+                    source=f"file:{spec.file}", licence="as the source file")
+    except BadMeshError as exc:
+        return None, str(exc), (), 0.0, 0.0
+    return b, "", fixed.steps, fixed.hausdorff, meshes.up_axis_change(rest)
+
+
 def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path | None = None,
                   scale: float = 1.0, cfg: CatalogueConfig | None = None,
-                  into: bool = False) -> ImportReport:
+                  into: bool = False, workers: int = 1) -> ImportReport:
     """Import a folder of a lab's own meshes (OBJ/STL/PLY/GLB) as a catalogue in ``out``.
 
     Each mesh is scaled (``scale`` times the row's own), repaired (world/repair.py: split
@@ -594,9 +625,6 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
     resting pose, and re-centred. A mesh that cannot be made usable is reported as
     ``(file, reason)`` and skipped; the others still import.
     """
-    from grasp_bench.world import meshes
-    from grasp_bench.world.repair import repair as repair_mesh
-
     folder = Path(folder)
     if not folder.is_dir():
         raise ConfigError(f"{folder}: not a folder of meshes")
@@ -628,43 +656,35 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
     turned: list[tuple[str, float]] = []
     names: set[str] = set()
     taken = {e.name for e in base.entries} if base is not None else set()
-    for spec in progress(specs, desc="importing meshes", unit="mesh"):
+    jobs = []
+    for spec in specs:  # names are checked here, the meshes in the workers
         name = spec.name or Path(spec.file).stem
-        try:
-            if not NAME_PATTERN.match(name):
-                raise BadMeshError(f"file name gives object name {name!r}, which is not "
-                                   "allowed; set name = \"...\" in the manifest")
-            if name in names:
-                raise BadMeshError(f"duplicate object name {name!r}")
-            if name in taken:
-                raise BadMeshError(f"{out} already holds an object called {name!r}; set "
-                                   "name = \"...\" in the manifest")
-            mesh = meshes.load_mesh_file(folder / spec.file)
-            mesh.apply_scale(scale * spec.scale)  # first: the remesh tolerance is in metres
-            fixed = repair_mesh(mesh)
-            mesh = fixed.mesh
-            try:
-                meshes.validate(mesh)
-            except BadMeshError as exc:
-                raise BadMeshError(f"{fixed.found.describe()}: {exc}") from None
-            meshes.validate(mesh)
-            rest = meshes.rest_pose(mesh, spec.pose)
-            mesh.apply_transform(rest)
-            if meshes.up_axis_change(rest) > UP_AXIS_CHANGED:
-                turned.append((spec.file, round(meshes.up_axis_change(rest), 1)))
-            density = (spec.mass / float(mesh.volume) if spec.mass
-                       else spec.density or cfg.densities.get(spec.class_name) or 500.0)
-            b = _finish(mesh, name=name, class_name=spec.class_name, set_name="imported",
-                        template="imported", parameters={"scale": scale * spec.scale},
-                        seed=0, density=float(density), cfg=cfg,
-                        source=f"file:{spec.file}", licence="as the source file")
-        except BadMeshError as exc:
-            failures.append((spec.file, str(exc)))  # said once, by the caller
+        if not NAME_PATTERN.match(name):
+            failures.append((spec.file, f"file name gives object name {name!r}, which is not "
+                                        "allowed; set name = \"...\" in the manifest"))
+        elif name in names:
+            failures.append((spec.file, f"duplicate object name {name!r}"))
+        elif name in taken:
+            failures.append((spec.file, f"{out} already holds an object called {name!r}; set "
+                                        "name = \"...\" in the manifest"))
+        else:
+            names.add(name)
+            jobs.append((str(folder / spec.file), spec, name, scale, cfg))
+    if workers > 1 and len(jobs) > 1:
+        with ProcessPoolExecutor(min(workers, len(jobs))) as pool:
+            done = list(progress(pool.map(_import_one, jobs), total=len(jobs),
+                                 desc="importing meshes", unit="mesh"))
+    else:
+        done = [_import_one(j) for j in progress(jobs, desc="importing meshes", unit="mesh")]
+    for (_, spec, _, _, _), (b, why, steps, moved, tilt) in zip(jobs, done, strict=True):
+        if b is None:
+            failures.append((spec.file, why))  # said once, by the caller
             continue
-        names.add(name)
         built.append(b)
-        if fixed.steps:
-            repairs.append((spec.file, fixed.steps, fixed.hausdorff))
+        if steps:
+            repairs.append((spec.file, steps, moved))
+        if tilt > UP_AXIS_CHANGED:
+            turned.append((spec.file, round(tilt, 1)))
     if not built:
         return ImportReport(Catalogue(out, [], {}), tuple(failures), tuple(repairs),
                             tuple(turned))
