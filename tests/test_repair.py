@@ -151,3 +151,18 @@ def test_import_repairs_a_pinched_scan_and_refuses_once(tmp_path):
     assert r.stderr.count("sheet.obj") == 1, r.stderr  # refused once, with its defect
     assert "4 open edges" in r.stderr, r.stderr
     assert "repaired pinched.stl: split" in r.stdout, r.stdout
+
+
+def test_a_textured_file_s_seams_are_not_holes(tmp_path):
+    """An OBJ whose vertices are split along texture seams (each face its own corners, each
+    with its own uv): merged by position alone, no hole is found or capped."""
+    ball = trimesh.creation.icosphere(2, 0.04)
+    corners = ball.vertices[ball.faces].reshape(-1, 3)
+    uv = np.random.default_rng(0).random((len(corners), 2))
+    seamed = trimesh.Trimesh(corners, np.arange(len(corners)).reshape(-1, 3), process=False,
+                             visual=trimesh.visual.TextureVisuals(uv=uv))
+    seamed.export(tmp_path / "ball.obj")
+    loaded = meshes.load_mesh_file(tmp_path / "ball.obj")
+    r = repair(loaded)
+    assert r.found.open_edges == 0 and r.steps == (), (r.found, r.steps)
+    meshes.validate(r.mesh)

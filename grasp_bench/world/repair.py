@@ -74,14 +74,24 @@ class Repair:
 
 def defects(mesh: trimesh.Trimesh) -> Defects:
     """Count the surface defects of ``mesh`` (after merging coincident vertices)."""
-    m = mesh.copy()
-    m.merge_vertices()
+    m = _geometry(mesh)
     faces = np.asarray(m.faces)
     degenerate = int((~m.nondegenerate_faces()).sum()) if len(faces) else 0
     duplicate = int((~m.unique_faces()).sum()) if len(faces) else 0
     uses = _edge_uses(faces[m.unique_faces()] if len(faces) else faces)
     return Defects(open_edges=int((uses == 1).sum()), nonmanifold_edges=int((uses > 2).sum()),
                    degenerate_faces=degenerate, duplicate_faces=duplicate)
+
+
+def _geometry(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """The mesh's geometry alone, coincident vertices merged: texture coordinates and normals
+    would keep a textured file's seams apart (a UV seam is not a hole)."""
+    import trimesh
+
+    m = trimesh.Trimesh(np.asarray(mesh.vertices, np.float64), np.asarray(mesh.faces),
+                        process=False)
+    m.merge_vertices()
+    return m
 
 
 def _edge_uses(faces: np.ndarray) -> np.ndarray:
@@ -191,8 +201,7 @@ def repair(mesh: trimesh.Trimesh, *, remesh: bool = True) -> Repair:
         raise BadMeshError("vertices contain NaN or infinite values")
     found = defects(mesh)
     steps: list[str] = []
-    m = mesh.copy()
-    m.merge_vertices()
+    m = _geometry(mesh)
     if found.degenerate_faces or found.duplicate_faces:
         m.update_faces(m.nondegenerate_faces())
         m.update_faces(m.unique_faces())
