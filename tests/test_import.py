@@ -12,7 +12,8 @@ from click.testing import CliRunner
 from grasp_bench.cli import main
 from grasp_bench.errors import ConfigError
 from grasp_bench.world import meshes
-from grasp_bench.world.catalogue import Catalogue, import_meshes, read_import_manifest
+from grasp_bench.world.catalogue import Catalogue
+from grasp_bench.world.importing import import_meshes, read_import_manifest
 
 
 @pytest.fixture()

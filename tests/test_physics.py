@@ -8,7 +8,7 @@ import trimesh
 
 from grasp_bench.transforms import quat_to_matrix, random_quaternion
 from grasp_bench.world import meshes
-from grasp_bench.world.catalogue import import_meshes
+from grasp_bench.world.importing import import_meshes
 from grasp_bench.world.physics import Simulator, drop_test, mesh_inertia
 from grasp_bench.world.trial import GraspTrialConfig
 

@@ -152,7 +152,8 @@ def objects_build(recipe: Path | None, out: Path, workers: int, check_dir: Path 
 def objects_import(folder: Path, out: Path | None, into: Path | None, manifest: Path | None,
                    scale: float, workers: int, as_json: bool) -> None:
     """Import a folder of OBJ/STL/PLY/GLB meshes mapped to classes by a small manifest."""
-    from grasp_bench.world.catalogue import default_catalogue_dir, import_meshes
+    from grasp_bench.world.catalogue import default_catalogue_dir
+    from grasp_bench.world.importing import import_meshes
 
     if (out is None) == (into is None):
         raise GraspBenchError("give either --out NEW_FOLDER or --into EXISTING_CATALOGUE")
