@@ -18,7 +18,9 @@ Open points, resolved:
   the thesis and cpu-small presets) a 2 cm error costs 4e-7, nothing beside the rotation
   term: the cpu preset's first run on the thesis dataset learnt widths 20-37 mm off at the
   kept grasps (28 mm too narrow on boxes, 9 % of whose top grasps then collided). In
-  millimetres (``width_unit = 0.001``, the cpu preset) the same error costs 0.4.
+  millimetres (``width_unit = 0.001``) the same error costs 0.4, and a run with it did worse
+  (the width term took over the first stage: see presets/cpu.toml), so every preset keeps
+  metres; the setting stays for a schedule that weights the term by stage.
 - **Offset** (ours: the thesis' labels have none): the approach offset's squared error in
   centimetres, weighted 0.05, so that a 1 cm error costs what a 36 degree rotation error does
   in the rotation loss (1 - cos 18 degrees); our choice, not yet tuned by measurement.
