@@ -174,7 +174,7 @@ def test_not_a_dataset_is_refused_in_one_line(tmp_path):
     other = tmp_path / "other.h5"
     with h5py.File(other, "w") as f:
         f.attrs["format"] = "something-else"
-    assert "group objects/ is missing" in _error_line(["release", str(other)])
+    assert "root attributes missing" in _error_line(["release", str(other)])  # checked first
     assert list(tmp_path.glob("*.tar.gz*")) == []
 
 
