@@ -397,6 +397,23 @@ def build_catalogue(cfg: CatalogueConfig, out: str | Path, *, workers: int = 1,
     return _write_catalogue(out, [b for b in built], cfg, recipe_text)
 
 
+def write_objects(root: Path, built: Sequence[_Built]) -> None:
+    """Each built object's mesh and collision files into the catalogue folder ``root``."""
+    from grasp_bench.files import write_atomic
+
+    for b in built:
+        write_atomic(root / "meshes" / f"{b.entry.name}.ply", b.mesh_bytes)
+        write_atomic(root / "collision" / f"{b.entry.name}.obj", b.collision_text)
+
+
+def write_manifest(root: Path, meta: Mapping[str, Any], entries: Sequence[ObjectEntry]) -> None:
+    """``root/manifest.json``: the catalogue's metadata and one row per object."""
+    from grasp_bench.files import write_atomic
+
+    doc = dict(meta, objects=[e.to_json() for e in entries])
+    write_atomic(root / "manifest.json", json.dumps(doc, indent=1) + "\n")
+
+
 def _write_catalogue(out: Path, built: Sequence[_Built], cfg: CatalogueConfig | None,
                      recipe_text: str | None, extra_meta: Mapping[str, Any] | None = None
                      ) -> Catalogue:
@@ -408,9 +425,7 @@ def _write_catalogue(out: Path, built: Sequence[_Built], cfg: CatalogueConfig | 
         raise GraspBenchError(
             f"{out}: cannot create the catalogue folder ({exc.strerror})"
         ) from None
-    for b in built:
-        write_atomic(out / "meshes" / f"{b.entry.name}.ply", b.mesh_bytes)
-        write_atomic(out / "collision" / f"{b.entry.name}.obj", b.collision_text)
+    write_objects(out, built)
     meta: dict[str, Any] = {
         "format": MANIFEST_FORMAT,
         "format_version": MANIFEST_VERSION,
@@ -426,8 +441,7 @@ def _write_catalogue(out: Path, built: Sequence[_Built], cfg: CatalogueConfig | 
     if extra_meta:
         meta.update(extra_meta)
     entries = [b.entry for b in built]
-    doc = dict(meta, objects=[e.to_json() for e in entries])
-    write_atomic(out / "manifest.json", json.dumps(doc, indent=1) + "\n")
+    write_manifest(out, meta, entries)
     if recipe_text is not None:
         write_atomic(out / "recipe.toml", recipe_text)
     # Files of objects an earlier build made and this one does not are stale: remove them

@@ -4,7 +4,6 @@ parallel, into a new catalogue folder or added to an existing one."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -24,6 +23,8 @@ from grasp_bench.world.catalogue import (
     _write_catalogue,
     check_name,
     load_recipe,
+    write_manifest,
+    write_objects,
 )
 
 #: A resting pose that turns the file's up axis by more than this (degrees) is reported.
@@ -227,15 +228,10 @@ def _extend_catalogue(base: Catalogue, built: Sequence[_Built], source: str) -> 
     """Add imported objects to the catalogue ``base``: their files written, then its
     manifest rewritten with the old rows and the new (the objects' sha256 with them), the
     import recorded in ``imports``. Objects already there are left as they are."""
-    from grasp_bench.files import write_atomic
-
-    for b in built:
-        write_atomic(base.root / "meshes" / f"{b.entry.name}.ply", b.mesh_bytes)
-        write_atomic(base.root / "collision" / f"{b.entry.name}.obj", b.collision_text)
+    write_objects(base.root, built)
     meta = dict(base.meta)
     meta["imports"] = [*meta.get("imports", []),
                        {"from": source, "objects": [b.entry.name for b in built]}]
     entries = [*base.entries, *(b.entry for b in built)]
-    doc = dict(meta, objects=[e.to_json() for e in entries])
-    write_atomic(base.root / "manifest.json", json.dumps(doc, indent=1) + "\n")
+    write_manifest(base.root, meta, entries)
     return Catalogue(base.root, entries, meta)

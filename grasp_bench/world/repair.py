@@ -113,45 +113,39 @@ def split_nonmanifold(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     joined corners becomes one vertex, so a vertex where two sheets only touch is split too.
     """
     import trimesh
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
 
     v = np.asarray(mesh.vertices, dtype=np.float64)
     f = np.asarray(mesh.faces, dtype=np.int64)
     n = len(f)
-    parent = np.arange(3 * n)  # one node per face corner: 3 * face + corner
-
-    def find(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    def join(a: int, b: int) -> None:
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-
-    # Directed edges: face k, corner j runs from f[k, j] to f[k, (j + 1) % 3].
-    by_edge: dict[tuple[int, int], list[tuple[int, int]]] = {}
-    for k in range(n):
-        for j in range(3):
-            a, b = int(f[k, j]), int(f[k, (j + 1) % 3])
-            by_edge.setdefault((min(a, b), max(a, b)), []).append((k, j))
-
-    def corner_of(k: int, vertex: int) -> int:
-        return 3 * k + int(np.flatnonzero(f[k] == vertex)[0])
-
-    def glue(k1: int, k2: int, a: int, b: int) -> None:
-        join(corner_of(k1, a), corner_of(k2, a))
-        join(corner_of(k1, b), corner_of(k2, b))
-
-    for (a, b), uses in by_edge.items():
-        if len(uses) == 2:
-            glue(uses[0][0], uses[1][0], a, b)
-        elif len(uses) > 2:
-            for k1, k2 in _wedge_pairs(v, f, a, b, uses):
-                glue(k1, k2, a, b)
-    roots = np.array([find(i) for i in range(3 * n)])
-    _, new_index = np.unique(roots, return_inverse=True)
+    # Directed edges: face k, corner j runs from f[k, j] to f[k, (j + 1) % 3]; the corners
+    # (3 * face + corner) at the edge's lower and higher vertex index.
+    k = np.repeat(np.arange(n), 3)
+    j = np.tile(np.arange(3), n)
+    a, b = f[k, j], f[k, (j + 1) % 3]
+    forward = a <= b
+    c_lo = np.where(forward, 3 * k + j, 3 * k + (j + 1) % 3)
+    c_hi = np.where(forward, 3 * k + (j + 1) % 3, 3 * k + j)
+    key = np.minimum(a, b) * (len(v) + 1) + np.maximum(a, b)
+    order = np.argsort(key, kind="stable")
+    _, start, count = np.unique(key[order], return_index=True, return_counts=True)
+    pairs = [np.zeros((0, 2), np.int64)]
+    two = start[count == 2]
+    first, second = order[two], order[two + 1]
+    pairs += [np.column_stack([c_lo[first], c_lo[second]]),
+              np.column_stack([c_hi[first], c_hi[second]])]
+    for s0, c in zip(start[count > 2], count[count > 2], strict=True):
+        group = order[s0:s0 + c]
+        corners = {int(k[g]): (int(c_lo[g]), int(c_hi[g])) for g in group}
+        lo, hi = int(min(a[group[0]], b[group[0]])), int(max(a[group[0]], b[group[0]]))
+        for k1, k2 in _wedge_pairs(v, f, lo, hi, [(int(k[g]), int(j[g])) for g in group]):
+            pairs.append(np.array([[corners[k1][0], corners[k2][0]],
+                                   [corners[k1][1], corners[k2][1]]], np.int64))
+    edges = np.vstack(pairs)
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(3 * n, 3 * n))
+    # Components are numbered by their lowest corner, so vertices keep a stable order.
+    _, new_index = connected_components(graph, directed=False)
     corner_vertex = f.reshape(-1)
     verts = np.zeros((new_index.max() + 1, 3))
     verts[new_index] = v[corner_vertex]
