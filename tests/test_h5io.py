@@ -70,7 +70,10 @@ def test_every_command_refuses_a_changed_dataset_in_one_line(changed, tiny_datas
 
 
 @pytest.mark.parametrize("kind", ["unknown_root_group", "soft_link_field", "external_group",
-                                  "scalar_field", "group_for_field", "attribute_array"])
+                                  "scalar_field", "group_for_field", "attribute_array",
+                                  "files_as_dataset", "files_linked", "files_index_past_end",
+                                  "files_index_not_json", "files_extra_member",
+                                  "files_wrong_dtype"])
 def test_a_dataset_file_of_another_structure_is_refused(tiny_dataset, tmp_path, kind):
     bad = tmp_path / "bad.h5"
     shutil.copy(tiny_dataset[0], bad)
@@ -89,6 +92,21 @@ def test_a_dataset_file_of_another_structure_is_refused(tiny_dataset, tmp_path, 
         elif kind == "group_for_field":
             del f["clouds/centre"]
             f.create_group("clouds/centre")
+        elif kind == "files_as_dataset":
+            del f["catalogue"]
+            f["catalogue"] = np.zeros(3, np.uint8)
+        elif kind == "files_linked":
+            del f["catalogue"]
+            f["catalogue"] = h5py.ExternalLink(str(tiny_dataset[0]), "/catalogue")
+        elif kind == "files_index_past_end":
+            f["catalogue"].attrs["index"] = '[["manifest.json", 0, 999999999]]'
+        elif kind == "files_index_not_json":
+            f["catalogue"].attrs["index"] = "manifest.json"
+        elif kind == "files_extra_member":
+            f["catalogue/notes"] = np.zeros(2)
+        elif kind == "files_wrong_dtype":
+            del f["catalogue/bytes"]
+            f["catalogue/bytes"] = np.zeros(4, np.float32)
         else:
             f.attrs["dataset_name"] = np.array([b"a", b"b"])
     with pytest.raises(SchemaError):
@@ -96,3 +114,25 @@ def test_a_dataset_file_of_another_structure_is_refused(tiny_dataset, tmp_path, 
     r = CliRunner().invoke(main, ["info", str(bad)])
     assert r.exit_code == 2 and r.output.startswith("error: ") and r.output.count("\n") == 1, (
         kind, r.output)
+
+
+def test_a_dataset_carries_the_catalogue_files_of_its_objects(tiny_dataset):
+    """What score and verify need beyond the arrays, checked against the manifest."""
+    import hashlib
+    import json
+
+    from grasp_bench.data.h5io import read_files
+    from grasp_bench.world.catalogue import Catalogue
+
+    arrays, attrs = read(tiny_dataset[0])
+    files = read_files(tiny_dataset[0])
+    manifest = files.pop("manifest.json")
+    assert hashlib.sha256(manifest).hexdigest() == attrs["catalogue_manifest_sha256"]
+    rows = {o["name"]: o for o in json.loads(manifest)["objects"]}
+    names = arrays["objects"]["name"].astype(str)
+    assert len(files) == 2 * len(names) and len(names) < len(rows)  # its objects only
+    for n in names:
+        assert hashlib.sha256(files[f"meshes/{n}.ply"]).hexdigest() == rows[n]["sha256"]
+        assert (hashlib.sha256(files[f"collision/{n}.obj"]).hexdigest()
+                == rows[n]["collision_sha256"])
+    assert Catalogue.load(None).entry(names[0]).sha256 == rows[names[0]]["sha256"]

@@ -208,13 +208,17 @@ def test_import_into_an_existing_catalogue_adds_and_refuses_clashes(mixed_folder
 
 def test_a_dataset_from_an_extended_catalogue_is_scored_and_verified_without_it(
         tmp_path, catalogue):
-    """The dataset records its catalogue (path and manifest sha256): score and verify find
-    it without --catalogue, and name it when it has gone."""
+    """The dataset carries its objects' catalogue files and records the catalogue (path and
+    manifest sha256): score and verify need only the file, also once the catalogue has
+    gone; a file without them names the catalogue, one whose carried files were changed is
+    refused."""
     import dataclasses
     import shutil
 
+    import h5py
+
     from grasp_bench.data.generate import generate
-    from grasp_bench.data.h5io import read, read_attrs
+    from grasp_bench.data.h5io import read, read_attrs, read_files
     from grasp_bench.data.recipe import load_generate_config
     from grasp_bench.scoring.references import oracle_predictions
 
@@ -231,17 +235,41 @@ def test_a_dataset_from_an_extended_catalogue_is_scored_and_verified_without_it(
     path, _ = generate(Catalogue.load(mine), cfg, tmp_path / "data")
     attrs = read_attrs(path)
     assert attrs["catalogue"] == str(mine.resolve()) and len(attrs["catalogue_manifest_sha256"])
-    assert "aaa_crate" in read(path)[0]["objects"]["name"].astype(str)  # an imported object
+    names = read(path)[0]["objects"]["name"].astype(str)
+    assert "aaa_crate" in names  # an imported object
+    carried = read_files(path)
+    assert carried["manifest.json"] == (mine / "manifest.json").read_bytes()
+    assert sorted(carried) == sorted(["manifest.json"] + [f"meshes/{n}.ply" for n in names]
+                                     + [f"collision/{n}.obj" for n in names])
     pred = oracle_predictions(path, "test", tmp_path / "oracle.h5")
+    shutil.move(mine, tmp_path / "moved")  # the catalogue has gone: the file is enough
     score = CliRunner().invoke(main, ["score", str(pred), "--dataset", str(path), "--top-k",
                                       "1"])
-    assert score.exit_code == 0, score.output
+    assert score.exit_code == 0 and "physics" in score.output, score.output
     verify = CliRunner().invoke(main, ["verify", str(path), "--samples", "2"])
     assert verify.exit_code == 0 and "regenerate identically" in verify.output, verify.output
-    shutil.move(mine, tmp_path / "moved")
-    gone = CliRunner().invoke(main, ["verify", str(path), "--samples", "1"])
+
+    bare = tmp_path / "bare.h5"
+    shutil.copy(path, bare)
+    with h5py.File(bare, "a") as f:
+        del f["catalogue"]
+    gone = CliRunner().invoke(main, ["verify", str(bare), "--samples", "1"])
     assert gone.exit_code == 2 and str(mine.resolve()) in gone.stderr, gone.output
     assert "pass --catalogue" in gone.stderr
+    back = CliRunner().invoke(main, ["verify", str(bare), "--samples", "1", "--catalogue",
+                                     str(tmp_path / "moved")])
+    assert back.exit_code == 0, back.output
+
+    changed = tmp_path / "changed.h5"
+    shutil.copy(path, changed)
+    with h5py.File(changed, "a") as f:
+        blob = f["catalogue/bytes"][()]
+        blob[-1] ^= 1  # the last byte of the last file (a mesh)
+        f["catalogue/bytes"][...] = blob
+    refused = CliRunner().invoke(main, ["score", str(pred), "--dataset", str(changed),
+                                        "--top-k", "1"])
+    assert refused.exit_code == 2 and "which its manifest does not record" in refused.stderr
+    assert len(refused.stderr.strip().splitlines()) == 1
 
 
 def test_import_with_two_workers_gives_the_same_catalogue(mixed_folder, tmp_path):

@@ -94,11 +94,11 @@ def info_cmd(file: Path, as_json: bool) -> None:
 @catalogue_option
 def verify_cmd(file: Path, samples: int, seed: int, catalogue_dir: Path | None) -> None:
     """Regenerate random samples of a dataset from its recorded recipe and compare bytes."""
+    from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.h5io import read_attrs
     from grasp_bench.data.verify import verify
-    from grasp_bench.world.catalogue import catalogue_of
 
-    r = verify(catalogue_of(read_attrs(file), catalogue_dir), file, samples, seed)
+    r = verify(catalogue_of(read_attrs(file), catalogue_dir, file), file, samples, seed)
     if not r["mismatches"]:
         click.echo(f"{file}: all {r['samples']} sampled clouds regenerate identically")
         return

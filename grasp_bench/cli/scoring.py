@@ -46,14 +46,14 @@ def score_cmd(predictions: Path, dataset: Path, split: str, physics: bool, robus
               position_error: float, rotation_error: float, precision_k: int, workers: int,
               catalogue_dir: Path | None, json_out: Path | None, png_dir: Path | None) -> None:
     """Validate predictions.h5 against the dataset split and score it."""
+    from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.runner import Runner
     from grasp_bench.files import write_atomic
     from grasp_bench.scoring.evaluate import Evaluator, ScoreConfig, score_json, score_table
     from grasp_bench.scoring.plots import score_plots
-    from grasp_bench.world.catalogue import catalogue_of
 
     ev = Evaluator(dataset, split)
-    cat = catalogue_of(ev.attrs, catalogue_dir) if physics else None
+    cat = catalogue_of(ev.attrs, catalogue_dir, dataset) if physics else None
     cfg = ScoreConfig(physics=physics, robust_k=robust_k, position_error=position_error,
                       rotation_error_deg=rotation_error, precision_k=precision_k)
     runner = Runner(workers)
@@ -102,11 +102,11 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
                 catalogue_dir: Path | None, json_out: Path | None) -> None:
     """Compare two models on the same clouds: A and B are predictions files (scored here) or
     score JSON files (`score --json`)."""
+    from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.runner import Runner
     from grasp_bench.files import write_atomic
     from grasp_bench.scoring.compare import compare, compare_table
     from grasp_bench.scoring.evaluate import Evaluator
-    from grasp_bench.world.catalogue import catalogue_of
 
     scores = []
     runner = Runner(workers)
@@ -122,7 +122,7 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
                 raise GraspBenchError(f"{path} is a predictions file: pass --dataset to score "
                                       "it (or give its score JSON)")
             ev = Evaluator(dataset, split)
-            scores.append(ev.score(path, catalogue=catalogue_of(ev.attrs, catalogue_dir),
+            scores.append(ev.score(path, catalogue=catalogue_of(ev.attrs, catalogue_dir, dataset),
                                    runner=runner))
     finally:
         runner.close()

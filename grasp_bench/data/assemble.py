@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from grasp_bench.classes import CLASSES, class_id
+from grasp_bench.data.carried import catalogue_record
 from grasp_bench.data.jobs import job_file, load_job
 from grasp_bench.seeds import name_key
 
@@ -174,22 +175,6 @@ def dataset_attrs(name: str, version: str, config_json: str, master_seed: int,
             "config_json": config_json, "config_hash": config_hash(json.loads(config_json)),
             "master_seed": master_seed, "classes_json": json.dumps(list(CLASSES)),
             "collision_mesh": collision_mesh, **catalogue_record(catalogue)}
-
-
-def catalogue_record(catalogue: Catalogue | None) -> dict[str, str]:
-    """The attributes that name a dataset's catalogue: ``catalogue`` ("committed" for the
-    shipped object_meshes/, so that the file does not depend on where a checkout lies; else
-    the folder's absolute path; "none" for real captures) and ``catalogue_manifest_sha256``
-    (of its manifest.json), by which score and verify find it again."""
-    from grasp_bench.files import file_sha256
-    from grasp_bench.world.catalogue import default_catalogue_dir
-
-    if catalogue is None:
-        return {"catalogue": "none", "catalogue_manifest_sha256": ""}
-    root = Path(catalogue.root).resolve()
-    where = "committed" if root == default_catalogue_dir().resolve() else str(root)
-    return {"catalogue": where,
-            "catalogue_manifest_sha256": file_sha256(root / "manifest.json")}
 
 
 def seed_key(name: str, index: int) -> int:

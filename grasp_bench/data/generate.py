@@ -194,10 +194,14 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
     stages["physics"] = time.perf_counter() - t_stage
     t_stage = time.perf_counter()
     arrays = assemble(catalogue, work, by_class, chosen, phys, verified)
+    from grasp_bench.data.carried import embedded_files
     from grasp_bench.data.h5io import write
 
+    # The file carries its objects' catalogue files, so that score and verify need only it.
+    names = [n.decode() for n in arrays["objects"]["name"]]
     write(out, arrays, dataset_attrs(cfg.name, cfg.version, config_json, cfg.master_seed,
-                                     res.label.collision_mesh, catalogue))
+                                     res.label.collision_mesh, catalogue),
+          files=embedded_files(catalogue, names))
     stages["assemble"] = time.perf_counter() - t_stage
     summary = summarise(arrays, usable, time.perf_counter() - t0)
     summary["stage_s"] = {k: round(v, 1) for k, v in stages.items()}

@@ -9,12 +9,20 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from grasp_bench.data.schema import GROUPS, PREDICTION_GROUPS, Field, check_arrays, check_attrs
+from grasp_bench.data.schema import (
+    FILES_GROUP,
+    GROUPS,
+    PREDICTION_GROUPS,
+    Field,
+    check_arrays,
+    check_attrs,
+)
 from grasp_bench.errors import GraspBenchError, SchemaError
 
 Arrays = dict[str, dict[str, np.ndarray]]
@@ -32,12 +40,14 @@ def content_hash(arrays: Arrays) -> str:
     return h.hexdigest()
 
 
-def write(path: str | Path, arrays: Arrays, attrs: dict[str, Any]) -> Path:
-    """Write a dataset file; ``attrs`` gets its ``content_hash`` added. Returns the path."""
+def write(path: str | Path, arrays: Arrays, attrs: dict[str, Any],
+          files: Mapping[str, bytes] | None = None) -> Path:
+    """Write a dataset file; ``attrs`` gets its ``content_hash`` added, ``files`` (name ->
+    bytes) go to FILES_GROUP. Returns the path."""
     full = {**attrs, "content_hash": content_hash(arrays)}
     check_arrays(arrays)
     check_attrs(full)
-    return _write(path, arrays, full, GROUPS)
+    return _write(path, arrays, full, GROUPS, files)
 
 
 def write_predictions(path: str | Path, arrays: Arrays, attrs: dict[str, Any]) -> Path:
@@ -53,7 +63,8 @@ def read_predictions(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
 
 
 def _write(path: str | Path, arrays: Arrays, full: dict[str, Any],
-           groups: dict[str, tuple[Field, ...]]) -> Path:
+           groups: dict[str, tuple[Field, ...]], files: Mapping[str, bytes] | None = None
+           ) -> Path:
     import h5py
 
     path = Path(path)
@@ -68,6 +79,8 @@ def _write(path: str | Path, arrays: Arrays, full: dict[str, Any],
                 for fd in fields:
                     a = arrays[g][fd.name]
                     grp.create_dataset(fd.name, data=a, chunks=True if a.size else None)
+            if files:
+                _write_files(f, files)
         os.replace(part, path)
     except OSError as exc:
         part.unlink(missing_ok=True)
@@ -89,6 +102,73 @@ def read(path: str | Path, verify: bool = False) -> tuple[Arrays, dict[str, Any]
                 f"{str(attrs['content_hash'])[:12]}, computed {found[:12]}): the file was "
                 "changed after it was written; download or generate it again")
     return arrays, attrs
+
+
+def _write_files(f: Any, files: Mapping[str, bytes]) -> None:
+    index, offset = [], 0
+    for name in sorted(files):
+        index.append([name, offset, len(files[name])])
+        offset += len(files[name])
+    blob = np.frombuffer(b"".join(files[name] for name, _, _ in index), dtype=np.uint8)
+    grp = f.create_group(FILES_GROUP)
+    grp.create_dataset("bytes", data=blob, compression="gzip", compression_opts=6,
+                       chunks=True if blob.size else None)
+    grp.attrs["index"] = json.dumps(index)
+
+
+def read_files(path: str | Path) -> dict[str, bytes] | None:
+    """The files a dataset file carries (FILES_GROUP), name -> bytes; None when it carries
+    none (files made before them, real captures). A group that is not in that layout is
+    refused (SchemaError); what the files hold is checked by their reader."""
+    import h5py
+
+    path = Path(path)
+    try:
+        with h5py.File(path, "r") as f:
+            if FILES_GROUP not in f:
+                return None
+            ds, index = _check_files(f, path)
+            blob = ds[()].tobytes() if ds.size else b""
+    except SchemaError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
+        raise GraspBenchError(f"{path}: not a readable HDF5 file ({type(exc).__name__})"
+                              ) from None
+    return {name: blob[start:start + size] for name, start, size in index}
+
+
+def _check_files(f: Any, path: Path) -> tuple[Any, list[tuple[str, int, int]]]:
+    """FILES_GROUP's dataset and index after checking them from the metadata."""
+    import h5py
+
+    where = f"{path}: {FILES_GROUP}/"
+    link = f.get(FILES_GROUP, getlink=True)
+    if not isinstance(link, h5py.HardLink):
+        raise SchemaError(f"{where} is {_link_kind(link)}; store the data in the file itself")
+    grp = f[FILES_GROUP]
+    if not isinstance(grp, h5py.Group) or set(grp.keys()) != {"bytes"}:
+        raise SchemaError(f"{where} must be a group holding only the dataset 'bytes'")
+    if not isinstance(grp.get("bytes", getlink=True), h5py.HardLink):
+        raise SchemaError(f"{where}bytes is a link; store the data in the file itself")
+    ds = grp["bytes"]
+    if (not isinstance(ds, h5py.Dataset) or ds.dtype != np.uint8 or ds.shape is None
+            or len(ds.shape) != 1 or ds.is_virtual or ds.external):
+        raise SchemaError(f"{where}bytes must be one uint8 row of bytes stored in the file")
+    if ds.shape[0] > _max_bytes():
+        raise SchemaError(f"{where}bytes declares more than this machine's memory can hold")
+    try:
+        raw = _plain(grp.attrs["index"])
+        index = json.loads(raw) if isinstance(raw, str) else None
+    except (KeyError, ValueError):
+        index = None
+    ok = isinstance(index, list) and all(
+        isinstance(row, list) and len(row) == 3 and isinstance(row[0], str)
+        and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in row[1:])
+        and row[1] + row[2] <= ds.shape[0] for row in index)
+    if not ok or len({row[0] for row in index}) != len(index):
+        raise SchemaError(f"{where} has no valid 'index' attribute (JSON [[name, offset, "
+                          "size], ...] within its bytes, names unique)")
+    return ds, [(str(n), int(a), int(b)) for n, a, b in index]
 
 
 def read_attrs(path: str | Path) -> dict[str, Any]:
@@ -146,7 +226,8 @@ def _check_structure(f: Any, path: Path, groups: dict[str, tuple[Field, ...]]) -
     counts, and more data declared than this machine could hold."""
     import h5py
 
-    unknown = sorted(set(f.keys()) - set(groups))
+    optional = {FILES_GROUP} if groups is GROUPS else set()
+    unknown = sorted(set(f.keys()) - set(groups) - optional)
     if unknown:
         raise SchemaError(f"{path}: the file's root holds {unknown}, which the layout does not "
                           f"know (it has only {sorted(groups)}/); write it with grasp_bench's "
@@ -190,6 +271,8 @@ def _check_structure(f: Any, path: Path, groups: dict[str, tuple[Field, ...]]) -
                 raise SchemaError(f"{where} has {ds.shape[0]} rows, the group {rows}")
             rows = ds.shape[0]
             total += int(np.prod(ds.shape, dtype=np.float64) * ds.dtype.itemsize)
+    if optional & set(f.keys()):
+        _check_files(f, path)
     if total > _max_bytes():
         raise SchemaError(f"{path}: its arrays declare {total / 2**30:.3g} GiB, more than this "
                           "machine's memory can hold; the file is damaged or not one of ours")

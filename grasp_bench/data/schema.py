@@ -121,9 +121,21 @@ ROOT_ATTRS: dict[str, str] = {
 OPTIONAL_ROOT_ATTRS: dict[str, str] = {
     "catalogue": "the catalogue the dataset was made from: 'committed' (object_meshes/), a "
                  "folder's absolute path, or 'none' (real captures); score and verify use it "
-                 "when no --catalogue is given",
+                 "when no --catalogue is given and the file carries no catalogue/",
     "catalogue_manifest_sha256": "sha256 of that catalogue's manifest.json",
 }
+
+#: The optional root group of a dataset file that carries files beside its arrays.
+FILES_GROUP = "catalogue"
+FILES_DOC = (
+    "Optional (files made before it and real captures have none): the catalogue files that "
+    "score and verify need beyond the arrays, so that they need only the dataset file: "
+    "`manifest.json` of the catalogue as it was (its sha256 is the root attribute "
+    "`catalogue_manifest_sha256`) and `meshes/NAME.ply` and `collision/NAME.obj` of every "
+    "object in `objects/`, each checked against the manifest's sha256 before use. One uint8 "
+    "dataset `bytes` (gzip), the files one after another in name order, and an attribute "
+    "`index`, JSON `[[name, offset, size], ...]`. The content hash covers the arrays only; "
+    "a changed file here is refused by its sha256.")
 
 #: The root attributes stored as integers; every other one is a string.
 INT_ATTRS = frozenset({"master_seed"})
@@ -228,6 +240,7 @@ def schema_markdown() -> str:
     lines += [f"| `{k}` | {v} (optional) |" for k, v in OPTIONAL_ROOT_ATTRS.items()]
     for g, fields in GROUPS.items():
         lines += _field_table(g, fields)
+    lines += ["", f"## `{FILES_GROUP}/`", "", FILES_DOC]
     lines += ["", "# predictions.h5", "",
               "A model's answers for one split of one dataset version, checked against this "
               "layout and against the dataset (name, version, content hash, split) before "

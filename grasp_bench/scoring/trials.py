@@ -69,10 +69,10 @@ def execute(ev: Evaluator, ranked: dict[int, list[Any]], cfg: ScoreConfig,
     """Physics results of every cloud of ``ranked`` (row -> grasps of rank 0..k-1)."""
     from dataclasses import asdict
 
+    from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.runner import Runner
-    from grasp_bench.world.catalogue import catalogue_of
 
-    cat = catalogue or catalogue_of(ev.attrs)
+    cat = catalogue or catalogue_of(ev.attrs, dataset=ev.dataset_path)
     o = ev.arrays["objects"]
     clouds = ev.arrays["clouds"]
     master = int(ev.attrs["master_seed"])

@@ -454,30 +454,6 @@ def _write_catalogue(out: Path, built: Sequence[_Built], cfg: CatalogueConfig | 
     return Catalogue(out, entries, meta)
 
 
-def catalogue_of(attrs: Mapping[str, Any], given: str | Path | None = None) -> Catalogue:
-    """The catalogue a dataset was made from: ``given`` (``--catalogue``) when there is one,
-    else the one its root attributes record (data/assemble.catalogue_record): the committed
-    catalogue (also for files made before the record), or a folder whose manifest.json must
-    still have the recorded sha256. Otherwise a ConfigError that names the catalogue."""
-    from grasp_bench.files import file_sha256
-
-    if given is not None:
-        return Catalogue.load(given)
-    where = str(attrs.get("catalogue", "committed"))
-    if where in ("committed", "none"):
-        return Catalogue.load(None)
-    manifest = Path(where) / "manifest.json"
-    want = str(attrs.get("catalogue_manifest_sha256", ""))
-    if not manifest.is_file():
-        raise ConfigError(f"the dataset was made from the catalogue {where} (manifest sha256 "
-                          f"{want[:12]}), which is not on this machine; pass --catalogue DIR")
-    if file_sha256(manifest) != want:
-        raise ConfigError(f"{manifest} has changed since the dataset was made from it (sha256 "
-                          f"{want[:12]} recorded); pass --catalogue with the catalogue it was "
-                          "made from")
-    return Catalogue.load(where)
-
-
 def compare_manifests(built: Catalogue, reference: Catalogue) -> list[str]:
     """One line per object whose sha256 (mesh or collision) differs, or that is missing."""
     lines = []
