@@ -10,7 +10,7 @@ import trimesh
 from click.testing import CliRunner
 
 from grasp_bench.cli import main
-from grasp_bench.errors import ConfigError
+from grasp_bench.errors import BadMeshError, ConfigError
 from grasp_bench.world import meshes
 from grasp_bench.world.catalogue import Catalogue
 from grasp_bench.world.importing import import_meshes, read_import_manifest
@@ -170,8 +170,59 @@ def test_a_bottle_stored_standing_stays_standing_as_is(tmp_path, pose, standing)
     assert (turned == []) == standing and all(t["degrees"] > 10 for t in turned)
 
 
+def test_a_y_up_bottle_stands_when_its_up_axis_is_given(tmp_path):
+    """OBJ files are often y-up: ``up = "y"`` turns the file's +y onto +z before the pose."""
+    folder = tmp_path / "scans"
+    folder.mkdir()
+    lying = _bottle()
+    lying.apply_transform(trimesh.transformations.rotation_matrix(-np.pi / 2, (1, 0, 0)))
+    assert lying.extents[1] > 2 * lying.extents[2]  # its file stands it along +y
+    lying.export(folder / "bottle.obj")
+    for up, standing in (("y", True), ("z", False)):
+        (folder / "manifest.toml").write_text(
+            f'up = "{up}"\n[[objects]]\nfile = "bottle.obj"\nclass = "vertical_object"\n')
+        report = import_meshes(folder, tmp_path / f"out-{up}")
+        e = report.catalogue.entries[0]
+        assert (e.extents[2] > max(e.extents[:2])) == standing, (up, e.extents)
+        assert report.turned == ()  # as-is: nothing turned beyond what the manifest said
+
+
+def test_a_hollow_object_has_its_mass_in_its_walls(tmp_path):
+    """``shell``: a sphere scanned as one surface, hollowed to 3 mm walls, has a hollow
+    sphere's inertia (2/5 m (R^5 - r^5) / (R^3 - r^3)), its mass the manifest's."""
+    from grasp_bench.world.physics import mass_properties, mesh_inertia
+
+    big, t = 0.04, 0.003
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=big)
+    vol, com, _ = mass_properties(ball, t)
+    inner = big - t
+    assert vol == pytest.approx(4 / 3 * np.pi * (big**3 - inner**3), rel=0.01)
+    assert np.abs(com).max() < 1e-6
+    hollow = 0.4 * 0.1 * (big**5 - inner**5) / (big**3 - inner**3)
+    moments, _ = mesh_inertia(ball, 0.1, t)
+    assert moments == pytest.approx(np.full(3, hollow), rel=0.01)
+    assert mesh_inertia(ball, 0.1)[0].max() < 0.75 * hollow  # a solid one's: 2/5 m R^2
+    with pytest.raises(BadMeshError, match="thicker than the object allows"):
+        mass_properties(ball, 2.5 * big)
+
+    folder = tmp_path / "scans"
+    folder.mkdir()
+    ball.export(folder / "ball.stl")
+    (folder / "manifest.toml").write_text(
+        '[[objects]]\nfile = "ball.stl"\nclass = "ball"\nmass = 0.1\nshell = 0.003\n')
+    e = import_meshes(folder, tmp_path / "out").catalogue.entries[0]
+    assert e.shell == 0.003 and e.mass == pytest.approx(0.1, rel=1e-3)
+    assert json.loads((tmp_path / "out" / "manifest.json").read_text())["objects"][0][
+        "shell"] == 0.003
+    assert e.density == pytest.approx(0.1 / vol, rel=0.02)  # the walls' density
+    solid = Catalogue.load(None).entries[0].to_json()
+    assert "shell" not in solid  # solid objects' rows are as before
+
+
 def test_pose_and_mass_are_checked_in_the_manifest(tmp_path):
     for text, word in (('pose = "upright"\n', "pose"),
+                       ('up = "w"\n', "up"),
+                       ('[[objects]]\nfile = "a.stl"\nclass = "box"\nshell = -1\n', "shell"),
                        ('[[objects]]\nfile = "a.stl"\nclass = "box"\nmass = 1\ndensity = 2\n',
                         "both density and mass"),
                        ('colour = "red"\n', "unknown top-level")):

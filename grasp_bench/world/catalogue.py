@@ -122,6 +122,9 @@ class ObjectEntry:
     center_mass: tuple[float, float, float]
     licence: str
     source: str
+    #: Wall thickness (m) of a hollow object (physics.mass_properties); 0: a solid. Written
+    #: to the manifest only when set.
+    shell: float = 0.0
 
     @property
     def class_id(self) -> int:
@@ -133,6 +136,8 @@ class ObjectEntry:
         d["parameters"] = dict(self.parameters)
         d["extents"] = list(self.extents)
         d["center_mass"] = list(self.center_mass)
+        if not self.shell:
+            del d["shell"]
         return d
 
 
@@ -319,9 +324,11 @@ class _Built:
 
 def _finish(mesh: trimesh.Trimesh, *, name: str, class_name: str, set_name: str, template: str,
             parameters: Mapping[str, float], seed: int, density: float,
-            cfg: CatalogueConfig, source: str, licence: str) -> _Built:
-    """Canonicalise a resting mesh, decompose it, and make its manifest row and file bytes."""
+            cfg: CatalogueConfig, source: str, licence: str, shell: float = 0.0) -> _Built:
+    """Canonicalise a resting mesh, decompose it, and make its manifest row and file bytes;
+    ``shell`` > 0 (m) makes it hollow, with walls that thick, for its mass properties."""
     from grasp_bench.world import meshes
+    from grasp_bench.world.physics import mass_properties
 
     mesh = meshes.canonicalise(mesh)
     meshes.validate(mesh)
@@ -332,7 +339,7 @@ def _finish(mesh: trimesh.Trimesh, *, name: str, class_name: str, set_name: str,
     text = meshes.collision_obj_text(pieces)
     # Mass properties from the float32 vertices actually written, so a reader recomputes them.
     written = _reload_ply(data)
-    volume = float(written.volume)
+    volume, center_mass, _ = mass_properties(written, shell)
     entry = ObjectEntry(
         name=name,
         class_name=class_name,
@@ -351,9 +358,10 @@ def _finish(mesh: trimesh.Trimesh, *, name: str, class_name: str, set_name: str,
         rolling_friction=cfg.rolling_friction,
         spinning_friction=cfg.spinning_friction,
         extents=tuple(float(x) for x in written.extents),  # type: ignore[arg-type]
-        center_mass=tuple(float(x) for x in written.center_mass),  # type: ignore[arg-type]
+        center_mass=tuple(float(x) for x in center_mass),  # type: ignore[arg-type]
         licence=licence,
         source=source,
+        shell=shell,
     )
     return _Built(entry, data, text)
 

@@ -58,7 +58,7 @@ def _object_model(catalogue: Catalogue, name: str) -> _ObjectModel:
     v = np.asarray(mesh.vertices, dtype=np.float64)
     radius = float(np.linalg.norm(v - np.asarray(entry.center_mass), axis=1).max())
     model = _ObjectModel(entry, str(catalogue.collision_path(name)),
-                         mesh_inertia(mesh, entry.mass), scene, radius)
+                         mesh_inertia(mesh, entry.mass, entry.shell), scene, radius)
     _MODELS[key] = model
     while len(_MODELS) > _MODELS_MAX:
         _MODELS.popitem(last=False)

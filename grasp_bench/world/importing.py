@@ -30,6 +30,10 @@ from grasp_bench.world.catalogue import (
 #: A resting pose that turns the file's up axis by more than this (degrees) is reported.
 UP_AXIS_CHANGED = 10.0
 
+#: The up axes a file may have, each the direction that is turned onto +z.
+UP_AXES = {"z": (0, 0, 1), "y": (0, 1, 0), "x": (1, 0, 0), "-z": (0, 0, -1),
+           "-y": (0, -1, 0), "-x": (-1, 0, 0)}
+
 
 @dataclass(frozen=True)
 class ImportSpec:
@@ -46,6 +50,13 @@ class ImportSpec:
     #: "as-is" (the file's up axis kept), "stable" (the most probable resting pose), or ""
     #: for the manifest's default (``pose = ...`` at its top; "as-is" when not given).
     pose: str = ""
+    #: The file's up axis ("z", "y", "x", "-z", "-y" or "-x"; "" for the manifest's default,
+    #: ``up = ...`` at its top, else "z"): turned onto z before anything else, so that a
+    #: y-up OBJ stands as it does in its file. ``pose`` then keeps or changes it.
+    up: str = ""
+    #: m: wall thickness of a container scanned as one closed surface (a bottle, a cup), so
+    #: that its mass sits in its walls and its inertia is a hollow one's; 0: a solid.
+    shell: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -65,7 +76,8 @@ class ImportReport:
 def read_import_manifest(path: str | Path) -> list[ImportSpec]:
     """Read an import manifest (TOML): ``[[objects]]`` rows with ``file`` and ``class``, and
     optional ``name``, ``scale`` (e.g. 0.001 for millimetres), ``density`` (kg/m^3) or
-    ``mass`` (kg), and ``pose``; a top-level ``pose`` is the default of the rows."""
+    ``mass`` (kg), ``shell`` (m, a hollow object's wall), ``up`` (the file's up axis) and
+    ``pose``; a top-level ``pose`` and ``up`` are the defaults of the rows."""
     import dataclasses
 
     from grasp_bench.world.meshes import POSES
@@ -75,13 +87,16 @@ def read_import_manifest(path: str | Path) -> list[ImportSpec]:
     rows = data.get("objects")
     if not isinstance(rows, list) or not rows:
         raise ConfigError(f"{path}: expected one or more [[objects]] tables with file and class")
-    unknown = sorted(set(data) - {"objects", "pose"})
+    unknown = sorted(set(data) - {"objects", "pose", "up"})
     if unknown:
         raise ConfigError(f"{path}: unknown top-level key(s) {', '.join(unknown)}; valid: "
-                          "objects, pose")
+                          "objects, pose, up")
     default_pose = data.get("pose", "as-is")
     if default_pose not in POSES:
         raise ConfigError(f"{path}: pose {default_pose!r} is not one of {', '.join(POSES)}")
+    default_up = data.get("up", "z")
+    if default_up not in UP_AXES:
+        raise ConfigError(f"{path}: up {default_up!r} is not one of {', '.join(UP_AXES)}")
     specs = []
     for i, row in enumerate(rows):
         if not isinstance(row, dict):
@@ -95,17 +110,21 @@ def read_import_manifest(path: str | Path) -> list[ImportSpec]:
         class_id(spec.class_name)
         if spec.name:
             check_name(spec.name, f"{path}: objects[{i}]")
-        if not spec.scale > 0 or spec.density < 0 or spec.mass < 0:
-            raise ConfigError(f"{path}: objects[{i}] needs scale > 0, density >= 0 and mass "
-                              f">= 0 (0 = from the class density), found {spec.scale}, "
-                              f"{spec.density}, {spec.mass}")
+        if not spec.scale > 0 or spec.density < 0 or spec.mass < 0 or not 0 <= spec.shell < 1:
+            raise ConfigError(f"{path}: objects[{i}] needs scale > 0, density >= 0, mass >= 0 "
+                              "(0 = from the class density) and 0 <= shell < 1 m, found "
+                              f"{spec.scale}, {spec.density}, {spec.mass}, {spec.shell}")
         if spec.density and spec.mass:
             raise ConfigError(f"{path}: objects[{i}] gives both density and mass; give one")
         pose = spec.pose or default_pose
         if pose not in POSES:
             raise ConfigError(f"{path}: objects[{i}] pose {pose!r} is not one of "
                               f"{', '.join(POSES)}")
-        specs.append(dataclasses.replace(spec, pose=pose))
+        up = spec.up or default_up
+        if up not in UP_AXES:
+            raise ConfigError(f"{path}: objects[{i}] up {up!r} is not one of "
+                              f"{', '.join(UP_AXES)}")
+        specs.append(dataclasses.replace(spec, pose=pose, up=up))
     return specs
 
 
@@ -115,12 +134,17 @@ def _import_one(job: tuple[str, ImportSpec, str, float, CatalogueConfig]
     (the built object or None, why it was refused, the repair steps, how far they moved the
     surface (m), how far its resting pose tilts the file's up axis (degrees))."""
     from grasp_bench.world import meshes
+    from grasp_bench.world.physics import mass_properties
     from grasp_bench.world.repair import repair as repair_mesh
 
     path, spec, name, scale, cfg = job
     try:
         mesh = meshes.load_mesh_file(path)
         mesh.apply_scale(scale * spec.scale)  # first: the remesh tolerance is in metres
+        if spec.up not in ("", "z"):
+            import trimesh
+
+            mesh.apply_transform(trimesh.geometry.align_vectors(UP_AXES[spec.up], (0, 0, 1)))
         fixed = repair_mesh(mesh)
         mesh = fixed.mesh
         try:
@@ -129,12 +153,14 @@ def _import_one(job: tuple[str, ImportSpec, str, float, CatalogueConfig]
             raise BadMeshError(f"{fixed.found.describe()}: {exc}") from None
         rest = meshes.rest_pose(mesh, spec.pose)
         mesh.apply_transform(rest)
-        density = (spec.mass / float(mesh.volume) if spec.mass
+        volume = mass_properties(mesh, spec.shell)[0]  # the walls' volume when hollow
+        density = (spec.mass / volume if spec.mass
                    else spec.density or cfg.densities.get(spec.class_name) or 500.0)
         b = _finish(mesh, name=name, class_name=spec.class_name, set_name="imported",
                     template="imported", parameters={"scale": scale * spec.scale},
                     seed=0, density=float(density), cfg=cfg,
-                    source=f"file:{spec.file}", licence="as the source file")
+                    source=f"file:{spec.file}", licence="as the source file",
+                    shell=spec.shell)
     except BadMeshError as exc:
         return None, str(exc), (), 0.0, 0.0
     return b, "", fixed.steps, fixed.hausdorff, meshes.up_axis_change(rest)

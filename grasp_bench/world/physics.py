@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from grasp_bench.errors import ConfigError, MissingDependencyError
+from grasp_bench.errors import BadMeshError, ConfigError, MissingDependencyError
 from grasp_bench.transforms import (
     from_xyzw,
     matrix_to_quat,
@@ -279,9 +279,48 @@ class Simulator:
         return float(np.linalg.norm(lin)), float(np.linalg.norm(ang))
 
 
-def mesh_inertia(mesh: Any, mass: float) -> tuple[np.ndarray, np.ndarray]:
-    """Principal moments (3,) kg m^2 and axes (3, 3, columns) of a solid mesh of ``mass``."""
-    tensor = np.asarray(mesh.moment_inertia, dtype=np.float64) * (mass / max(mesh.mass, 1e-30))
+def mass_properties(mesh: Any, shell: float = 0.0) -> tuple[float, np.ndarray, np.ndarray]:
+    """(volume m^3, centre of mass (3,), inertia tensor about it (3, 3) at unit density) of
+    the solid ``mesh`` or, with ``shell`` > 0 (m), of it hollowed to a wall of that
+    thickness: the solid less its inward offset (every vertex moved ``shell`` along its
+    normal), as for a bottle or a cup scanned as one closed surface. The offset is exact on
+    flat faces and thinner by up to a factor sqrt(3) at a cube's corners; a wall thicker
+    than the object's curvature allows folds the offset over; a fold that leaves no inner
+    volume is refused."""
+    import trimesh
+
+    def origin_moments(m: Any) -> tuple[float, np.ndarray, np.ndarray]:
+        vol, com = float(m.volume), np.asarray(m.center_mass, dtype=np.float64)
+        tensor = np.asarray(m.moment_inertia, dtype=np.float64) * (vol / max(m.mass, 1e-30))
+        shift = vol * (float(com @ com) * np.eye(3) - np.outer(com, com))
+        return vol, vol * com, tensor + shift  # volume, first moment, tensor about 0
+
+    if shell <= 0:  # the solid as trimesh gives it (no round trip: the same bits as ever)
+        vol = float(mesh.volume)
+        tensor = np.asarray(mesh.moment_inertia, dtype=np.float64) * (vol / max(mesh.mass,
+                                                                               1e-30))
+        return vol, np.asarray(mesh.center_mass, dtype=np.float64), tensor
+    vol, first, tensor = origin_moments(mesh)
+    inner = trimesh.Trimesh(np.asarray(mesh.vertices) - shell * mesh.vertex_normals,
+                            np.asarray(mesh.faces), process=False)
+    iv, ifirst, itensor = origin_moments(inner)
+    if not 0 < iv < vol:
+        raise BadMeshError(f"a shell of {shell * 1000:.3g} mm is thicker than the object "
+                           "allows (its inner surface folds over); give a thinner shell")
+    vol, first, tensor = vol - iv, first - ifirst, tensor - itensor
+    com = first / vol
+    return vol, com, tensor - vol * (float(com @ com) * np.eye(3) - np.outer(com, com))
+
+
+def mesh_inertia(mesh: Any, mass: float, shell: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Principal moments (3,) kg m^2 and axes (3, 3, columns) of ``mesh`` of ``mass``: a
+    solid, or hollow with walls ``shell`` thick (mass_properties)."""
+    if shell <= 0:  # unchanged arithmetic, so that solid objects simulate bit for bit as before
+        tensor = np.asarray(mesh.moment_inertia, dtype=np.float64) * (mass / max(mesh.mass,
+                                                                                 1e-30))
+    else:
+        vol, _, tensor = mass_properties(mesh, shell)
+        tensor = tensor * (mass / vol)
     moments, axes = np.linalg.eigh(tensor)
     if np.linalg.det(axes) < 0:
         axes[:, 2] *= -1.0
@@ -323,7 +362,7 @@ def drop_object(catalogue: Catalogue, name: str, xy: np.ndarray, quaternion: np.
     hold = round(REST_HOLD / time_step)
     with Simulator(time_step) as sim:
         body = sim.add_object(entry, catalogue.collision_path(name), position, quaternion,
-                              inertia=mesh_inertia(mesh, entry.mass))
+                              inertia=mesh_inertia(mesh, entry.mass, entry.shell))
         # Hull vertices in the body's inertial frame, so that each step needs only the row of
         # the body's rotation that gives world z (the full pose of every step cost 4x the
         # physics itself).
