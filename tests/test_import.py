@@ -78,10 +78,13 @@ def test_import_cli_one_line_per_broken_file(mixed_folder, tmp_path):
     result = CliRunner().invoke(main, ["objects", "import", str(mixed_folder),
                                        "--out", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
-    skipped = [line for line in result.stderr.splitlines() if line.startswith("skipped ")]
-    assert len(skipped) == 4
+    refused = [line for line in result.stderr.splitlines() if line.startswith("refused ")]
+    assert len(refused) == 4 and len(result.stderr.splitlines()) == 4  # each said once
     assert "Traceback" not in result.output
     assert "imported 2 mesh(es)" in result.stdout
+    table = result.stdout.splitlines()
+    assert table[0].split()[:3] == ["file", "object", "class"]
+    assert [line.split()[1] for line in table[1:3]] == ["box", "ball"]
     listing = CliRunner().invoke(main, ["objects", "list", "--catalogue",
                                         str(tmp_path / "out"), "--json"])
     assert [r["name"] for r in json.loads(listing.stdout)] == ["box", "ball"]

@@ -172,18 +172,34 @@ def objects_import(folder: Path, out: Path | None, into: Path | None, manifest: 
                                  for f, steps, moved in report.repairs],
                     "up_axis_turned": [{"file": f, "degrees": d} for f, d in report.turned]})
     else:
-        for file, steps, moved in report.repairs:
-            click.echo(f"repaired {file}: {'; '.join(steps)} (surface moved at most "
-                       f"{1000 * moved:.2f} mm)")
-        for file, degrees in report.turned:
-            click.echo(f"turned {file}: its resting pose tilts the file's up axis by "
-                       f"{degrees:g} degrees")
+        _import_table(report)
         for file, reason in report.failures:
-            click.echo(f"skipped {file}: {reason}", err=True)
+            click.echo(f"refused {file}: {reason}", err=True)
         click.echo(f"imported {len(report.imported)} mesh(es) into {target}, "
                    f"{len(report.failures)} refused")
     if not report.imported:
         sys.exit(EXIT_USER_ERROR)
+
+
+def _import_table(report: Any) -> None:
+    """One row per imported object: where from, what it became, what the import did."""
+    if not report.imported:
+        return
+    repairs = {f: (steps, moved) for f, steps, moved in report.repairs}
+    turned = dict(report.turned)
+    rows = [("file", "object", "class", "mass kg", "size cm", "pieces", "up turned",
+             "repairs (surface moved)")]
+    for name, file in zip(report.imported, report.files, strict=True):
+        e = report.catalogue.entry(name)
+        steps, moved = repairs.get(file, ((), 0.0))
+        rows.append((file, name, e.class_name, f"{e.mass:.3g}" + (" (hollow)" if e.shell
+                                                                  else ""),
+                     " x ".join(f"{100 * x:.1f}" for x in e.extents), str(e.n_collision_pieces),
+                     f"{turned[file]:g} deg" if file in turned else "-",
+                     f"{'; '.join(steps)} ({1000 * moved:.2f} mm)" if steps else "-"))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]) - 1)]
+    for r in rows:
+        click.echo("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=False)) + "  " + r[-1])
 
 
 @main.command("capture")

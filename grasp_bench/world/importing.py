@@ -71,6 +71,8 @@ class ImportReport:
     turned: tuple[tuple[str, float], ...] = ()
     #: The names of the objects this import added.
     imported: tuple[str, ...] = ()
+    #: The file each of them came from, in the same order.
+    files: tuple[str, ...] = ()
 
 
 def read_import_manifest(path: str | Path) -> list[ImportSpec]:
@@ -203,6 +205,7 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
         recipe = DEFAULT_CATALOGUE / "recipe.toml"
         cfg = load_recipe(recipe) if recipe.exists() else CatalogueConfig()
     built: list[_Built] = []
+    files: list[str] = []
     failures: list[tuple[str, str]] = []
     repairs: list[tuple[str, tuple[str, ...], float]] = []
     turned: list[tuple[str, float]] = []
@@ -233,6 +236,7 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
             failures.append((spec.file, why))  # said once, by the caller
             continue
         built.append(b)
+        files.append(spec.file)
         if steps:
             repairs.append((spec.file, steps, moved))
         if tilt > UP_AXIS_CHANGED:
@@ -247,7 +251,7 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
                                extra_meta={"name": f"imported:{folder.name}",
                                            "imported_from": str(folder)})
     return ImportReport(cat, tuple(failures), tuple(repairs), tuple(turned),
-                        tuple(b.entry.name for b in built))
+                        tuple(b.entry.name for b in built), tuple(files))
 
 
 def _extend_catalogue(base: Catalogue, built: Sequence[_Built], source: str) -> Catalogue:
