@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Sets up everything grasp_bench needs on a fresh Debian machine: the Debian libraries open3d
-# loads, a virtual environment in .venv, the pinned CPU build of torch (first, so that no
-# CUDA build is fetched), then the package and its tools. Safe to run again: each step is
+# loads and Chromium (the page test), a virtual environment in .venv, the pinned CPU build of
+# torch (first, so that no CUDA build is fetched), then the package and its tools. Safe to run again: each step is
 # skipped when already done.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 
-deb=(libusb-1.0-0 libgl1 libegl1 libgomp1)
+# chromium: the leaderboard page's browser test (tests/test_leaderboard_page.py).
+deb=(libusb-1.0-0 libgl1 libegl1 libgomp1 chromium)
 missing=()
 for p in "${deb[@]}"; do dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p"); done
 if [ ${#missing[@]} -gt 0 ]; then

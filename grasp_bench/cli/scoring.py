@@ -134,17 +134,30 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
 
 @main.group("leaderboard", cls=_Group, invoke_without_command=True)
 @click.option("--entries", "entries_dir", type=click.Path(file_okay=False, path_type=Path),
-              default=None, help="Entries folder (default: the committed leaderboard/entries).")
+              default=None, help="Entries folder (default: leaderboard/entries in the current "
+                                 "folder, as in a checkout of the repository).")
+@click.option("--screenshot", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write a PNG of the page as headless Chromium shows it.")
 @click.pass_context
-def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None) -> None:
+def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None,
+                    screenshot: Path | None) -> None:
     """Regenerate LEADERBOARD.md and index.html beside the entries folder from its entries
     (`leaderboard add` makes an entry from score JSON files)."""
-    from grasp_bench.scoring.leaderboard import LEADERBOARD_DIR, render
+    from grasp_bench.scoring.leaderboard import render
 
-    ctx.obj = entries_dir or LEADERBOARD_DIR / "entries"
+    here = Path("leaderboard") / "entries"
+    if entries_dir is None and not here.is_dir():
+        raise GraspBenchError("no leaderboard/entries in this folder; pass --entries DIR "
+                              "(a checkout's leaderboard/entries, or a folder of your own "
+                              "for 'grasp-bench leaderboard --entries DIR add')")
+    ctx.obj = entries_dir or here
     if ctx.invoked_subcommand is None:
         for path in render(ctx.obj, Path(ctx.obj).parent):
             click.echo(f"wrote {path}")
+        if screenshot is not None:
+            from grasp_bench.scoring.browser import screenshot as shoot
+
+            click.echo(f"wrote {shoot(Path(ctx.obj).parent / 'index.html', screenshot)}")
 
 
 @leaderboard_cmd.command("add")
@@ -158,9 +171,12 @@ def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None) -> None:
               help="The exact command that made the predictions (with {seed} for the seed).")
 @click.option("--preset", default="", help="The model's preset, shown beside its name.")
 @click.option("--notes", default="", help="A line on anything a reader should know.")
+@click.option("--plot", "plots", multiple=True,
+              help="A committed plot to link from the page (a path from the page's folder, "
+                   "e.g. ../docs/curves.png); repeat for several.")
 @click.pass_obj
 def leaderboard_add(entries_dir: Path, scores: tuple[Path, ...], seeds: str, parameters: int,
-                    command: str, preset: str, notes: str) -> None:
+                    command: str, preset: str, notes: str, plots: tuple[str, ...]) -> None:
     """Average score JSON files (one per seed, from `grasp-bench score --json`) into one
     entry, then regenerate the pages."""
     from grasp_bench.scoring.leaderboard import make_entry, render, write_entry
@@ -172,6 +188,8 @@ def leaderboard_add(entries_dir: Path, scores: tuple[Path, ...], seeds: str, par
         raise GraspBenchError(f"--seeds must be integers and the scores JSON ({exc})") from None
     entry = make_entry(results, seeds=seed_list, parameters=parameters, command=command,
                        preset=preset, notes=notes)
+    if plots:
+        entry["plots"] = list(plots)
     click.echo(f"wrote {write_entry(entry, entries_dir)}")
     for path in render(entries_dir, Path(entries_dir).parent):
         click.echo(f"wrote {path}")

@@ -109,7 +109,7 @@ def _write_files(f: Any, files: Mapping[str, bytes]) -> None:
     for name in sorted(files):
         index.append([name, offset, len(files[name])])
         offset += len(files[name])
-    blob = np.frombuffer(b"".join(files[name] for name, _, _ in index), dtype=np.uint8)
+    blob = np.frombuffer(b"".join(files[str(row[0])] for row in index), dtype=np.uint8)
     grp = f.create_group(FILES_GROUP)
     grp.create_dataset("bytes", data=blob, compression="gzip", compression_opts=6,
                        chunks=True if blob.size else None)
@@ -158,10 +158,10 @@ def _check_files(f: Any, path: Path) -> tuple[Any, list[tuple[str, int, int]]]:
         raise SchemaError(f"{where}bytes declares more than this machine's memory can hold")
     try:
         raw = _plain(grp.attrs["index"])
-        index = json.loads(raw) if isinstance(raw, str) else None
+        index: list[Any] = json.loads(raw) if isinstance(raw, str) else []
     except (KeyError, ValueError):
-        index = None
-    ok = isinstance(index, list) and all(
+        index = []
+    ok = isinstance(index, list) and bool(index) and all(
         isinstance(row, list) and len(row) == 3 and isinstance(row[0], str)
         and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in row[1:])
         and row[1] + row[2] <= ds.shape[0] for row in index)

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 from grasp_bench.config import canonical_json, load_preset, require
 from grasp_bench.errors import ConfigError
+from grasp_bench.resources import resource_dir
 
 if TYPE_CHECKING:
     pass
@@ -134,7 +135,7 @@ class Resolved:
                                "splits": self.splits})
 
 
-SPLITS_DIR = Path(__file__).resolve().parents[2] / "splits"
+SPLITS_DIR = resource_dir("splits")
 
 
 def load_splits(version: str) -> dict[str, Any]:

@@ -13,7 +13,6 @@ ever edited by hand (a test regenerates them and compares).
 
 from __future__ import annotations
 
-import html
 import json
 import math
 import re
@@ -23,8 +22,9 @@ from typing import Any
 
 from grasp_bench.errors import SchemaError
 
-#: The committed leaderboard: ``leaderboard/entries`` and the generated pages beside it (in
-#: the source checkout; an installed package passes ``--entries``).
+#: The committed leaderboard of a source checkout: ``leaderboard/entries`` and the generated
+#: pages beside it (the command reads ``leaderboard/entries`` of the current folder, or
+#: ``--entries``).
 LEADERBOARD_DIR = Path(__file__).resolve().parents[2] / "leaderboard"
 
 #: Metrics of an entry, their labels, and whether they are rates (shown as %); the order is
@@ -172,6 +172,11 @@ def validate_entry(entry: Any, where: str = "entry") -> None:
                                    and all(isinstance(v, int | float) for v in ci)
                                    and ci[0] <= ci[1]):
             raise SchemaError(f"{where}: metrics.{key}.ci95 must be [low, high] or absent")
+    plots = entry.get("plots", [])
+    if not (isinstance(plots, list) and all(
+            isinstance(p, str) and p and not p.startswith("/") and ":" not in p for p in plots)):
+        raise SchemaError(f"{where}: 'plots' must be a list of relative paths (from the "
+                          "page's folder, e.g. ../docs/curves.png)")
     if entry["reported"]:
         return
     if not _HEX64.match(entry["content_hash"]):
@@ -239,16 +244,17 @@ def _cell(metric: dict[str, Any] | None, rate: bool) -> str:
     return text
 
 
-def _tables(entries: list[tuple[Path, dict[str, Any]]]) -> list[tuple[str, list[list[str]]]]:
-    """(title, rows) per dataset and split: the models by robust success (then physics
-    success), best first; then the reference rows (oracle, heuristic, constant, random); then
-    the thesis' reported rows of the same split (a split with only reported rows gets its own
-    table)."""
+def groups(entries: list[tuple[Path, dict[str, Any]]]
+           ) -> list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]:
+    """(dataset, split, its entries in order) per table: the models by robust success (then
+    physics success), best first; then the reference rows (oracle, heuristic, constant,
+    random); then the thesis' reported rows of the same split (a split with only reported rows
+    gets its own table, after the others)."""
     measured = [(p, e) for p, e in entries if not e["reported"]]
     reported = [(p, e) for p, e in entries if e["reported"]]
-    groups = {(e["dataset"], e["split"]) for _, e in measured}
-    splits = {split for _, split in groups}
-    groups |= {(e["dataset"], e["split"]) for _, e in reported if e["split"] not in splits}
+    found = {(e["dataset"], e["split"]) for _, e in measured}
+    splits = {split for _, split in found}
+    found |= {(e["dataset"], e["split"]) for _, e in reported if e["split"] not in splits}
 
     def key(item: tuple[Path, dict[str, Any]]) -> tuple[int, float, float, str]:
         e = item[1]
@@ -257,76 +263,72 @@ def _tables(entries: list[tuple[Path, dict[str, Any]]]) -> list[tuple[str, list[
         return (ref, -(robust["mean"] if robust else -1.0),
                 -(nominal["mean"] if nominal else -1.0), item[0].name)
 
-    tables = []
-    for dataset, split in sorted(groups):
-        rows = []
+    out = []
+    # Tables with measured rows first; a split with only the thesis' reported rows last.
+    for dataset, split in sorted(found, key=lambda g: (g not in {(e["dataset"], e["split"])
+                                                                 for _, e in measured}, g)):
         mine = sorted([(p, e) for p, e in measured
                        if (e["dataset"], e["split"]) == (dataset, split)], key=key)
-        for path, e in mine + [(p, e) for p, e in reported if e["split"] == split]:
-            label = e["model"] + (f" ({e['preset']})" if e.get("preset") else "")
-            seeds = "reported" if e["reported"] else str(len(e["seeds"]))
-            kind = "reported" if e["reported"] else ("reference" if e.get("reference")
-                                                     else "model")
-            params = f"{e['parameters']:,}" if e.get("parameters") else "-"
-            where = e["source"] if e["reported"] else f"[{path.name}](entries/{path.name})"
-            cells = [_cell(e["metrics"].get(k), r) for k, _, r in METRICS]
-            rows.append([label, kind, seeds, *cells, params, where])
-        tables.append((f"{dataset}, split {split}", rows))
-    return tables
+        out.append((dataset, split, mine + [(p, e) for p, e in reported if e["split"] == split]))
+    return out
+
+
+def kind(entry: dict[str, Any]) -> str:
+    """model, reference (scoring/references.py) or reported (a paper's own numbers)."""
+    return "reported" if entry["reported"] else ("reference" if entry.get("reference")
+                                                 else "model")
+
+
+def label(entry: dict[str, Any]) -> str:
+    """The model's name as shown, with its preset."""
+    return entry["model"] + (f" ({entry['preset']})" if entry.get("preset") else "")
 
 
 _HEAD = ["model", "kind", "seeds"] + [label for _, label, _ in METRICS] + ["parameters", "entry"]
-_INTRO = ("Generated by `grasp-bench leaderboard` from `leaderboard/entries/*.json`; do not "
-          "edit by hand. Each measured row is the mean ± standard deviation over training seeds "
-          "of `grasp-bench score` on the split named, with the 95 % interval over clouds in "
-          "brackets (one seed: its own; several: the mean of theirs). Physics success: each "
-          "cloud's top grasp executed once at its pose in pybullet; robust success: the "
-          "fraction held over 5 executions under a 2 mm / 2 degree execution error; "
-          "precision@5: the top 5 ranked grasps executed. Skills: 1 - error / error of the "
-          "best constant (1 perfect, <= 0 no better than a constant). Reference rows "
-          "(`grasp-bench reference`): oracle (the labels), heuristic (a top-down rule), "
-          "constant and random. Rows marked reported are the GraspCaps thesis' own numbers on "
-          "its own Gazebo data (success judged by a person, 10 trials a class): a reference, "
-          "not a bit-for-bit comparable result.")
+#: The leaderboard's introduction, in Markdown (the page turns its `code` into <code>).
+INTRO = ("Generated by `grasp-bench leaderboard` from `leaderboard/entries/*.json`; do not "
+         "edit by hand. Each measured row is the mean ± standard deviation over training seeds "
+         "of `grasp-bench score` on the split named, with the 95 % interval over clouds in "
+         "brackets (one seed: its own; several: the mean of theirs). Physics success: each "
+         "cloud's top grasp executed once at its pose in pybullet; robust success: the "
+         "fraction held over 5 executions under a 2 mm / 2 degree execution error; "
+         "precision@5: the top 5 ranked grasps executed. Skills: 1 - error / error of the "
+         "best constant (1 perfect, <= 0 no better than a constant). Reference rows "
+         "(`grasp-bench reference`): oracle (the labels), heuristic (a top-down rule), "
+         "constant and random. Rows marked reported are the GraspCaps thesis' own numbers on "
+         "its own Gazebo data (success judged by a person, 10 trials a class): a reference, "
+         "not a bit-for-bit comparable result.")
+
+
+def markdown(tables: list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]) -> str:
+    """LEADERBOARD.md: one table per dataset and split."""
+    md = ["# grasp_bench leaderboard", "", INTRO, ""]
+    for dataset, split, rows in tables:
+        md += [f"## {dataset}, split {split}", "", "| " + " | ".join(_HEAD) + " |",
+               "|" + "---|" * len(_HEAD)]
+        for path, e in rows:
+            seeds = "reported" if e["reported"] else str(len(e["seeds"]))
+            params = f"{e['parameters']:,}" if e.get("parameters") else "-"
+            where = e["source"] if e["reported"] else f"[{path.name}](entries/{path.name})"
+            cells = [_cell(e["metrics"].get(k), r) for k, _, r in METRICS]
+            md.append("| " + " | ".join([label(e), kind(e), seeds, *cells, params, where])
+                      + " |")
+        md.append("")
+    return "\n".join(md)
 
 
 def render(entries_dir: str | Path, out_dir: str | Path) -> list[Path]:
-    """Write LEADERBOARD.md and index.html into ``out_dir``; returns their paths."""
+    """Write LEADERBOARD.md and index.html (scoring/leaderboard_page.py) into ``out_dir``;
+    returns their paths."""
     from grasp_bench.files import write_atomic
+    from grasp_bench.scoring.leaderboard_page import page
 
     entries = load_entries(entries_dir)
     if not entries:
         raise SchemaError(f"{entries_dir}: no entries (*.json) to build a leaderboard from")
-    tables = _tables(entries)
-    md = ["# grasp_bench leaderboard", "", _INTRO, ""]
-    for title, rows in tables:
-        md += [f"## {title}", "", "| " + " | ".join(_HEAD) + " |",
-               "|" + "---|" * len(_HEAD)]
-        md += ["| " + " | ".join(r) + " |" for r in rows]
-        md.append("")
-    page = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
-            "<title>grasp_bench leaderboard</title>",
-            "<style>body{font-family:sans-serif;margin:2em;max-width:72em}"
-            "table{border-collapse:collapse;margin-bottom:2em}"
-            "td,th{border:1px solid #bbb;padding:.3em .6em;text-align:right}"
-            "td:first-child,th:first-child,td:last-child{text-align:left}"
-            "tr.reported{color:#666;font-style:italic}tr.reference{background:#f3f3f3}"
-            "</style></head><body>",
-            "<h1>grasp_bench leaderboard</h1>",
-            f"<p>{html.escape(_INTRO.replace('`', ''))}</p>"]
-    for title, rows in tables:
-        page += [f"<h2>{html.escape(title)}</h2>", "<table><tr>"
-                 + "".join(f"<th>{html.escape(h)}</th>" for h in _HEAD) + "</tr>"]
-        for r in rows:
-            cls = f' class="{r[1]}"' if r[1] != "model" else ""
-            link = re.sub(r"\[(.+?)\]\((.+?)\)", r"\1", r[-1])
-            cells = [*r[:-1], link]
-            page.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(c)}</td>" for c in cells)
-                        + "</tr>")
-        page.append("</table>")
-    page.append("</body></html>")
+    tables = groups(entries)
     out = Path(out_dir)
     md_path, html_path = out / "LEADERBOARD.md", out / "index.html"
-    write_atomic(md_path, "\n".join(md))
-    write_atomic(html_path, "\n".join(page) + "\n")
+    write_atomic(md_path, markdown(tables))
+    write_atomic(html_path, page(tables))
     return [md_path, html_path]

@@ -27,6 +27,7 @@ from grasp_bench.classes import CLASSES, class_id
 from grasp_bench.config import config_hash, from_dict, load_json, load_toml, to_dict
 from grasp_bench.errors import BadMeshError, ConfigError, GraspBenchError
 from grasp_bench.logs import get_logger, progress
+from grasp_bench.resources import resource_dir
 from grasp_bench.seeds import seed_for
 
 if TYPE_CHECKING:
@@ -37,8 +38,8 @@ log = get_logger(__name__)
 MANIFEST_FORMAT = "grasp_bench-catalogue"
 MANIFEST_VERSION = 1
 
-#: The committed catalogue, next to the package in a source checkout.
-DEFAULT_CATALOGUE = Path(__file__).resolve().parents[2] / "object_meshes"
+#: The committed catalogue: next to the package in a source checkout, inside it in a wheel.
+DEFAULT_CATALOGUE = resource_dir("object_meshes")
 
 SETS = ("catalogue", "novel", "imported")
 
