@@ -31,13 +31,15 @@ PY
 "$gb" generate --preset tiny --workers 2 --out datasets
 data=(datasets/grasp_bench-tiny-*.h5)
 "$gb" verify "${data[0]}" --samples 1
-"$gb" baseline graspcaps --preset tiny --dataset "${data[0]}" --out runs --seed 0
+"$gb" baseline graspcaps --preset tiny --dataset "${data[0]}" --out runs --seed 0 > baseline.json
+params="$("$work/venv/bin/python" -c 'import json; print(json.load(open("baseline.json"))["parameters"])')"
 "$gb" score runs/predictions-graspcaps-test-seed0.h5 --dataset "${data[0]}" --top-k 1 --json score.json
 if "$gb" leaderboard 2> refused.txt; then
   echo "wheel-smoke: leaderboard ran without entries" >&2; exit 1
 fi
 grep -q "pass --entries DIR" refused.txt
-"$gb" leaderboard --entries board/entries add score.json --seeds 0 --command "grasp-bench baseline graspcaps --preset tiny"
+"$gb" leaderboard --entries board/entries add score.json --seeds 0 \
+    --parameters "$params" --command "grasp-bench baseline graspcaps --preset tiny --seed {seed}"
 test -s board/index.html && test -s board/LEADERBOARD.md
 case "$(pwd)" in "$root"*) echo "wheel-smoke: ran inside the checkout" >&2; exit 1;; esac
 echo "wheel-smoke: passed from an empty folder in $((SECONDS - t0)) s"
