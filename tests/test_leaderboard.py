@@ -106,3 +106,17 @@ def test_malformed_entries_are_refused(oracle_score, change, message):
     change(entry)
     with pytest.raises(SchemaError, match=message):
         validate_entry(entry)
+
+
+def test_leaderboard_reads_the_current_folder_or_says_what_to_pass(tmp_path, monkeypatch):
+    """An installed package runs anywhere: ./leaderboard/entries, else --entries DIR."""
+    import shutil
+
+    monkeypatch.chdir(tmp_path)
+    r = CliRunner().invoke(main, ["leaderboard"])
+    assert r.exit_code == 2 and "pass --entries DIR" in r.output and r.output.count("\n") == 1
+    shutil.copytree(LEADERBOARD_DIR / "entries", tmp_path / "leaderboard" / "entries")
+    r = CliRunner().invoke(main, ["leaderboard"])
+    assert r.exit_code == 0, r.output
+    assert (tmp_path / "leaderboard" / "index.html").read_text() == (
+        LEADERBOARD_DIR / "index.html").read_text()
