@@ -230,18 +230,24 @@ def load_entries(entries_dir: str | Path) -> list[tuple[Path, dict[str, Any]]]:
     return out
 
 
+def cell_parts(metric: dict[str, Any], rate: bool) -> tuple[str, str | None, str | None]:
+    """A metric as text: its mean (with its unit), "± std" over several seeds (or None) and
+    its 95 % interval "[low, high]" (or None); rates in percent."""
+    scale, unit, digits = (100.0, " %", 1) if rate else (1.0, "", 2)
+    sd = (f"± {scale * metric['std']:.{digits}f}"
+          if metric.get("std") is not None and (metric.get("n") or 1) > 1 else None)
+    ci = metric.get("ci95")
+    interval = f"[{scale * ci[0]:.{digits}f}, {scale * ci[1]:.{digits}f}]" if ci else None
+    return f"{scale * metric['mean']:.{digits}f}{unit}", sd, interval
+
+
 def _cell(metric: dict[str, Any] | None, rate: bool) -> str:
     if metric is None:
         return "-"
-    scale, unit, digits = (100.0, " %", 1) if rate else (1.0, "", 2)
-    text = f"{scale * metric['mean']:.{digits}f}"
-    if metric.get("std") is not None and (metric.get("n") or 1) > 1:
-        text += f" ± {scale * metric['std']:.{digits}f}"
-    text += unit
-    ci = metric.get("ci95")
-    if ci is not None:
-        text += f" [{scale * ci[0]:.{digits}f}, {scale * ci[1]:.{digits}f}]"
-    return text
+    value, sd, interval = cell_parts(metric, rate)
+    unit = " %" if rate else ""
+    text = value.removesuffix(unit) + (f" {sd}" if sd else "") + unit
+    return text + (f" {interval}" if interval else "")
 
 
 def groups(entries: list[tuple[Path, dict[str, Any]]]

@@ -16,7 +16,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from grasp_bench.scoring.leaderboard import INTRO, METRICS, kind, label
+from grasp_bench.scoring.leaderboard import INTRO, METRICS, cell_parts, kind, label
 
 #: Which end of each metric is better (for the first click on its heading).
 LOWER_IS_BETTER = frozenset({"rotation_error_deg"})
@@ -92,15 +92,12 @@ def _inline(text: str) -> str:
 def _metric_cell(metric: dict[str, Any] | None, rate: bool) -> str:
     if metric is None:
         return '<td class="none" data-value="">-</td>'
-    scale, unit, digits = (100.0, " %", 1) if rate else (1.0, "", 2)
-    text = f"{scale * metric['mean']:.{digits}f}{unit}"
-    if metric.get("std") is not None and (metric.get("n") or 1) > 1:
-        text += f'<span class="sd"> ± {scale * metric["std"]:.{digits}f}</span>'
-    ci = metric.get("ci95")
-    if ci is not None:
-        text += f'<span class="ci">[{scale * ci[0]:.{digits}f}, {scale * ci[1]:.{digits}f}]</span>'
+    value, sd, interval = cell_parts(metric, rate)
+    text = value + (f'<span class="sd"> {sd}</span>' if sd else "")
+    if interval:
+        text += f'<span class="ci">{interval}</span>'
         if rate:
-            lo, hi, mean = (max(0.0, min(100.0, 100 * v)) for v in (ci[0], ci[1],
+            lo, hi, mean = (max(0.0, min(100.0, 100 * v)) for v in (*metric["ci95"],
                                                                      metric["mean"]))
             text += (f'<span class="bar" title="95 % interval"><span class="range" '
                      f'style="left:{lo:.1f}%;width:{max(hi - lo, 0.5):.1f}%"></span><span '
