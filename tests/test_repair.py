@@ -150,7 +150,8 @@ def test_import_repairs_a_pinched_scan_and_refuses_once(tmp_path):
     assert "imported 2 mesh(es)" in r.stdout
     assert r.stderr.count("sheet.obj") == 1, r.stderr  # refused once, with its defect
     assert "4 open edges" in r.stderr, r.stderr
-    assert "repaired pinched.stl: split" in r.stdout, r.stdout
+    row = next(line for line in r.stdout.splitlines() if line.startswith("pinched.stl"))
+    assert "split 2 non-manifold vertices" in row, r.stdout  # the import table's repairs
 
 
 def test_a_textured_file_s_seams_are_not_holes(tmp_path):
