@@ -173,7 +173,7 @@ def test_predicted_grasps_are_placed_by_the_predicted_offset(trained, tiny_datas
 
 
 def test_the_robot_skips_grasps_under_the_table_or_inside_the_cloud():
-    from baselines.graspcaps.train import feasible
+    from baselines.graspcaps.selection import feasible
     from grasp_bench.world.gripper import GripperConfig
 
     g = GripperConfig()
@@ -191,6 +191,46 @@ def test_the_robot_skips_grasps_under_the_table_or_inside_the_cloud():
     assert feasible(cube, clear, down, np.array([0.08])).tolist() == [True]
     assert feasible(cube, below, down, np.array([0.08])).tolist() == [False]
     assert feasible(cube, clear, down, narrow).tolist() == [False]
+
+
+def test_the_robot_opens_for_what_it_sees_and_keeps_its_approach_clear():
+    from baselines.graspcaps.selection import clearing_width, feasible, select
+    from grasp_bench.labelling.starts import WIDTH_MARGIN
+    from grasp_bench.transforms import matrix_to_quat
+    from grasp_bench.world.gripper import GripperConfig
+
+    g = GripperConfig()
+    rng = np.random.default_rng(1)
+    # A box 6 cm across y, 3 cm along x, 5 cm tall; grasps straight down closing along y.
+    box = rng.uniform([-0.015, -0.03, 0.0], [0.015, 0.03, 0.05], (800, 3))
+    down = matrix_to_quat(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]))[None]
+    at = np.array([[0.0, 0.0, g.pad_length / 2 + 0.02]])
+    # Predicted 2 cm: opened to the box's 6 cm across the fingers plus the margin.
+    w = clearing_width(box, at, down, np.array([0.02]))
+    assert 0.06 + WIDTH_MARGIN - 0.003 < w[0] <= 0.06 + WIDTH_MARGIN
+    assert feasible(box, at, down, np.array([0.02])).tolist() == [False]
+    assert feasible(box, at, down, w).tolist() == [True]
+    # A wider prediction is kept; nothing opens past the stroke.
+    assert clearing_width(box, at, down, np.array([0.12]))[0] == pytest.approx(0.12)
+    wide = box * np.array([1.0, 3.0, 1.0])  # 18 cm across
+    assert clearing_width(wide, at, down, np.array([0.02]))[0] == pytest.approx(g.max_width)
+    # Approaching sideways along +y through the box: the fingers' and palm's path crosses the
+    # cloud on the way in (the grasp pose alone is clear: it is past the box).
+    side = matrix_to_quat(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]))[None]
+    past = np.array([[0.0, 0.03 + g.pad_length / 2 + g.finger_back + 0.11, 0.04]])
+    assert feasible(box, past, side, np.array([0.1]), open_margin=0.0).tolist() == [False]
+    at_once = GripperConfig(pregrasp_offset=0.0)  # no approach: only the pose is checked
+    assert feasible(box, past, side, np.array([0.1]), gripper=at_once).tolist() == [True]
+    # A side grasp whose pre-grasp, opened wider, would put a finger under the table.
+    tall = np.array([[0.0, -0.2, 0.0605]])
+    side_z = matrix_to_quat(np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))[None]
+    far = np.full((1, 3), 5.0)  # no cloud near it
+    assert feasible(far, tall, side_z, np.array([0.10]), open_margin=0.0).tolist() == [True]
+    assert feasible(far, tall, side_z, np.array([0.10]), open_margin=0.02).tolist() == [False]
+    # select: the feasible candidate first, the opening per candidate.
+    chosen, opening, skipped = select(box, np.concatenate([past, at]),
+                                      np.concatenate([side, down]), np.array([0.1, 0.02]), 2)
+    assert chosen.tolist() == [1, 0] and skipped == 1 and opening[1] == pytest.approx(w[0])
 
 
 @pytest.mark.parametrize("model", ["graspcaps", "graspcaps-pointwise"])

@@ -14,13 +14,14 @@ Open points, resolved:
 - **Rotation loss** is min(1 - |r . r^|, 1 - |r' . r^|) with r' = r rotated by pi about the
   grasp's x axis (the same physical grasp).
 - **Ablation**: BCE with logits against one-hot classes in place of the margin loss.
-- **Width unit**: the thesis gives the weight (0.001), not the unit. In metres (the default,
-  the thesis and cpu-small presets) a 2 cm error costs 4e-7, nothing beside the rotation
-  term: the cpu preset's first run on the thesis dataset learnt widths 20-37 mm off at the
-  kept grasps (28 mm too narrow on boxes, 9 % of whose top grasps then collided). In
-  millimetres (``width_unit = 0.001``) the same error costs 0.4, and a run with it did worse
-  (the width term took over the first stage: see presets/cpu.toml), so every preset keeps
-  metres; the setting stays for a schedule that weights the term by stage.
+- **Width unit**: the thesis gives the weight (0.001), not the unit. In metres (the tiny and
+  cpu-small presets) a 2 cm error costs 4e-7, nothing beside the rotation term, and the width
+  head gets no gradient: of four per-point runs of the cpu preset in metres, three found
+  widths near the labels' by themselves and one kept its first ones (a median 1.8 cm opening,
+  25.8 % of thesis test grasps held). In millimetres (``width_unit = 0.001``) the same error
+  costs 0.4 and took over the first stage (classification 72.2 -> 59.5 %). The cpu and thesis
+  presets measure it in centimetres (0.01: 0.004 for 2 cm, beside the offset term); the run
+  that had lost its widths, retrained so, opened 9.3 cm and held 72.9 %.
 - **Offset** (ours: the thesis' labels have none): the approach offset's squared error in
   centimetres, weighted 0.05, so that a 1 cm error costs what a 36 degree rotation error does
   in the rotation loss (1 - cos 18 degrees); our choice, not yet tuned by measurement.

@@ -36,6 +36,7 @@ from grasp_bench.transforms import quat_to_matrix
 
 from .loss import total_loss
 from .model import GraspNet, NetConfig
+from .selection import select
 
 PRESETS = Path(__file__).parent / "presets"
 
@@ -54,16 +55,16 @@ class TrainConfig:
     #: Gaussian sigma of the smoothing, in normalised units (the cloud spans [-1, 1]).
     smooth_sigma: float = 0.1
     top_k: int = 5
-    #: Grasp selection a robot would make: the ``candidates`` best points by smoothed
-    #: predicted fitness are tried in that order, and a grasp whose gripper would pass under
-    #: the table (z = 0) or start with cloud points inside its boxes is skipped (kept only to
-    #: fill the top_k if too few are left). 0 turns it off (the best points, as they are).
+    #: Grasp selection a robot would make (selection.py): the ``candidates`` best points by
+    #: smoothed predicted fitness are tried in that order, each opened wide enough for the
+    #: cloud between its fingers, and one whose gripper would pass under the table (z = 0) or
+    #: through the cloud is skipped. 0 turns it off (the best points, as they are).
     candidates: int = 64
     #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
     #: it: batch norm is in eval mode).
     batch_predict: int = 32
     #: The unit (metres) the loss measures width errors in (loss.py): 1 m by default (the
-    #: thesis and cpu-small presets), 1 mm in the cpu preset.
+    #: tiny and cpu-small presets), 1 cm in the cpu and thesis presets.
     width_unit: float = 1.0
     #: torch.compile the training forward pass (CUDA only: on a CPU the compile costs more
     #: than a cpu preset's whole run saves).
@@ -328,26 +329,6 @@ def smooth_fitness(points: np.ndarray, fitness: np.ndarray, k: int, sigma: float
     return (w * fitness[idx]).sum(axis=1) / w.sum(axis=1)
 
 
-def feasible(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
-             width: np.ndarray, tolerance: float = 0.001) -> np.ndarray:
-    """Which grasps (g) a robot would try on a cloud (n, 3), world frame: no gripper box
-    corner under the table (z = 0, less ``tolerance``) and no cloud point inside a box (its
-    pads, fingers or palm, shrunk by ``tolerance``)."""
-    from grasp_bench.world.gripper import GripperConfig, box_corners, world_boxes
-
-    centres, rot, half = world_boxes(position, quaternion, width, GripperConfig())
-    above = box_corners(centres, rot, half)[..., 2].min(axis=(-1, -2)) >= -tolerance
-    pts = np.asarray(points, dtype=np.float64)
-    free = np.ones(len(position), dtype=bool)
-    for b in range(centres.shape[1]):
-        rel = pts[None, :, :] - centres[:, b, None, :]  # (g, n, 3)
-        local = np.einsum("gnk,gkj->gnj", rel, rot)  # coordinates in the grasp frame
-        inside = (np.abs(local) < half[:, b, None, :] - tolerance).all(axis=-1)
-        free &= ~inside.any(axis=1)
-    out: np.ndarray = above & free
-    return out
-
-
 @torch.no_grad()
 def _forward_all(net: GraspNet, points: list[np.ndarray], batch: int, device: str,
                  classify: bool = False) -> dict[str, np.ndarray]:
@@ -423,16 +404,16 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
         q = q * np.where(q[:, :1] >= 0, 1.0, -1.0)
         # The grasp centre: the point moved by the predicted offset along the approach.
         at = world[order] - offset[order, None] * quat_to_matrix(q)[:, :, 0]
+        opening = width[order].astype(np.float64)
         if cfg.candidates:
-            ok = feasible(world, at, q, width[order])
-            chosen = np.concatenate([np.flatnonzero(ok), np.flatnonzero(~ok)])[: cfg.top_k]
-            skipped += int(np.argmax(ok)) if ok.any() else len(ok)
+            chosen, opening, skip = select(world, at, q, opening, cfg.top_k)
+            skipped += skip
         else:
             chosen = np.arange(min(cfg.top_k, len(order)))
         for rank, c in enumerate(chosen):
             p = order[c]
             for k, v in (("cloud_index", r), ("rank", rank), ("position", at[c]),
-                         ("quaternion", q[c]), ("width", width[p]), ("score", smooth[p])):
+                         ("quaternion", q[c]), ("width", opening[c]), ("score", smooth[p])):
                 grasps[k].append(v)
     from grasp_bench.data.schema import PREDICTION_GROUPS
 

@@ -1,0 +1,100 @@
+"""Grasp selection a robot would make from a network's per-point grasps and the cloud it saw
+(world frame, the table at z = 0), before anything is executed.
+
+The candidates are the best points by smoothed predicted fitness, in that order. For each:
+
+1. **Open wide enough for what it sees.** The cloud points the pads would close on (those
+   between the finger boxes' x and z extents) span some distance across the closing axis; the
+   opening is at least that plus ``WIDTH_MARGIN`` (the heuristic's margin), never more than
+   the gripper's stroke. A predicted width only ever opens the gripper wider: the fingers
+   close until they touch, so a wider start costs nothing but room, while a width narrower
+   than the object puts a finger into it.
+2. **Skip what no arm would try**: a gripper box corner under the table at the grasp pose or
+   at the pre-grasp (opened ``open_margin`` wider, as the trial opens it), or a cloud point
+   inside a box at the grasp pose or inside the volume a box sweeps from the pre-grasp to
+   the grasp along the approach (the palm or a finger would hit what the camera saw).
+
+The first candidate left is the top grasp; the rest of the top_k follow in order, filled
+with skipped ones only when too few are left. The cloud is one view: what it does not see
+(the back of an object) is not checked, and the scorer's trial on the true mesh is the judge.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from grasp_bench.labelling.starts import WIDTH_MARGIN
+from grasp_bench.world.gripper import GripperConfig, box_corners, gripper_boxes, world_boxes
+from grasp_bench.world.trial import GraspTrialConfig
+
+
+def _local(points: np.ndarray, position: np.ndarray, rot: np.ndarray) -> np.ndarray:
+    """Cloud points (n, 3) in each grasp's frame: (g, n, 3)."""
+    rel = np.asarray(points, dtype=np.float64)[None, :, :] - position[:, None, :]
+    out: np.ndarray = np.einsum("gnk,gkj->gnj", rel, rot)
+    return out
+
+
+def clearing_width(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
+                   width: np.ndarray, gripper: GripperConfig | None = None,
+                   margin: float = WIDTH_MARGIN) -> np.ndarray:
+    """Each grasp's opening (g,): its ``width`` or, if wider, twice the farthest distance
+    across the closing axis of a cloud point between the fingers' x and z extents, plus
+    ``margin``; at most the gripper's stroke. Points farther out than the stroke are not
+    between the fingers and do not count."""
+    g = gripper or GripperConfig()
+    from grasp_bench.transforms import quat_to_matrix
+
+    local = _local(points, position, quat_to_matrix(quaternion))
+    back = g.pad_length / 2 + g.finger_back
+    band = ((local[..., 0] > -back) & (local[..., 0] < g.pad_length / 2)
+            & (np.abs(local[..., 2]) < g.pad_width / 2)
+            & (np.abs(local[..., 1]) < g.max_width / 2))
+    reach = np.where(band, np.abs(local[..., 1]), 0.0).max(axis=1, initial=0.0)
+    need = np.where(band.any(axis=1), 2 * reach + margin, 0.0)
+    out: np.ndarray = np.minimum(np.maximum(np.asarray(width, np.float64), need), g.max_width)
+    return out
+
+
+def feasible(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
+             width: np.ndarray, tolerance: float = 0.001,
+             gripper: GripperConfig | None = None, open_margin: float | None = None
+             ) -> np.ndarray:
+    """Which grasps (g) a robot would try on a cloud (n, 3): no gripper box corner under the
+    table (z = 0, less ``tolerance``) at the grasp pose or at the pre-grasp opened
+    ``open_margin`` wider (the trial's), and no cloud point inside a box (shrunk by
+    ``tolerance``) at the grasp pose or in the volume it sweeps on the approach."""
+    g = gripper or GripperConfig()
+    margin = GraspTrialConfig().open_margin if open_margin is None else open_margin
+    w = np.asarray(width, dtype=np.float64)
+    open_w = np.minimum(w + margin, g.max_width)
+    centres, rot, half = world_boxes(position, quaternion, w, g)
+    approach = rot[:, :, 0]
+    pre_c, _, pre_h = world_boxes(position - approach * g.pregrasp_offset, quaternion, open_w, g)
+    above = ((box_corners(centres, rot, half)[..., 2].min(axis=(-1, -2)) >= -tolerance)
+             & (box_corners(pre_c, rot, pre_h)[..., 2].min(axis=(-1, -2)) >= -tolerance))
+    local = _local(points, position, rot)
+    free = np.ones(len(w), dtype=bool)
+    for widths, sweep in ((w, 0.0), (open_w, g.pregrasp_offset)):
+        c, h = gripper_boxes(widths, g)  # (g, 3, 3) in the grasp frame
+        for b in range(c.shape[1]):
+            d = local - c[:, None, b, :]
+            lo = -h[:, None, b, 0] - sweep + tolerance
+            inside = ((d[..., 0] > lo) & (d[..., 0] < h[:, None, b, 0] - tolerance)
+                      & (np.abs(d[..., 1]) < h[:, None, b, 1] - tolerance)
+                      & (np.abs(d[..., 2]) < h[:, None, b, 2] - tolerance))
+            free &= ~inside.any(axis=1)
+    out: np.ndarray = above & free
+    return out
+
+
+def select(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
+           width: np.ndarray, top_k: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """The robot's choice among candidates (g, in order of preference): the indices of its
+    top_k (feasible ones first, in order), every candidate's opening (clearing_width) and how
+    many candidates it skipped before its top grasp."""
+    opening = clearing_width(points, position, quaternion, width)
+    ok = feasible(points, position, quaternion, opening)
+    chosen = np.concatenate([np.flatnonzero(ok), np.flatnonzero(~ok)])[:top_k]
+    skipped = int(np.argmax(ok)) if ok.any() else len(ok)
+    return chosen, opening, skipped
