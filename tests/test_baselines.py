@@ -228,9 +228,36 @@ def test_the_robot_opens_for_what_it_sees_and_keeps_its_approach_clear():
     assert feasible(far, tall, side_z, np.array([0.10]), open_margin=0.0).tolist() == [True]
     assert feasible(far, tall, side_z, np.array([0.10]), open_margin=0.02).tolist() == [False]
     # select: the feasible candidate first, the opening per candidate.
-    chosen, opening, skipped = select(box, np.concatenate([past, at]),
-                                      np.concatenate([side, down]), np.array([0.1, 0.02]), 2)
+    chosen, centre, opening, skipped = select(box, np.concatenate([past, at]),
+                                              np.concatenate([side, down]),
+                                              np.array([0.1, 0.02]), 2)
     assert chosen.tolist() == [1, 0] and skipped == 1 and opening[1] == pytest.approx(w[0])
+    assert np.allclose(centre, np.concatenate([past, at]))  # both clear the table: not moved
+
+
+def test_the_robot_lifts_a_grasp_whose_fingertips_would_end_in_the_table():
+    from baselines.graspcaps.selection import MAX_LIFT, TIP_HEIGHT, feasible, lifted, select
+    from grasp_bench.transforms import matrix_to_quat
+    from grasp_bench.world.gripper import GripperConfig
+
+    g = GripperConfig()
+    rng = np.random.default_rng(2)
+    # A washer-thin plate, 3 mm tall, 5 cm across; straight down with the pad centre placed
+    # so that the fingertips end 3.5 mm under the table.
+    plate = rng.uniform([-0.025, -0.025, 0.0], [0.025, 0.025, 0.003], (600, 3))
+    down = matrix_to_quat(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]))[None]
+    deep = np.array([[0.0, 0.0, g.pad_length / 2 - 0.0035]])
+    assert feasible(plate, deep, down, np.array([0.08])).tolist() == [False]
+    up = lifted(deep, down, np.array([0.08]))
+    assert up[0, 2] - deep[0, 2] == pytest.approx(0.0035 + TIP_HEIGHT)
+    assert feasible(plate, up, down, np.array([0.08])).tolist() == [True]
+    assert select(plate, deep, down, np.array([0.08]), 1)[3] == 0  # chosen, not skipped
+    # Never more than MAX_LIFT; a side grasp is not lifted.
+    sunk = deep - [0.0, 0.0, 0.05]
+    assert lifted(sunk, down, np.array([0.08]))[0, 2] == pytest.approx(sunk[0, 2] + MAX_LIFT)
+    side = matrix_to_quat(np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]))[None]
+    low = np.array([[0.0, 0.0, 0.01]])
+    assert np.allclose(lifted(low, side, np.array([0.08])), low)
 
 
 @pytest.mark.parametrize("model", ["graspcaps", "graspcaps-pointwise"])

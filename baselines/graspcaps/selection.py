@@ -9,7 +9,13 @@ The candidates are the best points by smoothed predicted fitness, in that order.
    the gripper's stroke. A predicted width only ever opens the gripper wider: the fingers
    close until they touch, so a wider start costs nothing but room, while a width narrower
    than the object puts a finger into it.
-2. **Skip what no arm would try**: a gripper box corner under the table at the grasp pose or
+2. **Fingertips onto the table, not into it.** A grasp approaching from above (at least 30
+   degrees below the horizontal) whose lowest box corner would end under the table is backed
+   off along its approach until that corner is ``TIP_HEIGHT`` above it (where the labeller
+   puts its fingertip grasps, and the trial's guarded move presses them onto the table), by
+   at most ``MAX_LIFT``: on a flat object a few millimetres thick, a centre predicted a few
+   millimetres too deep is the difference between a pinch and a finger in the table.
+3. **Skip what no arm would try**: a gripper box corner under the table at the grasp pose or
    at the pre-grasp (opened ``open_margin`` wider, as the trial opens it), or a cloud point
    inside a box at the grasp pose or inside the volume a box sweeps from the pre-grasp to
    the grasp along the approach (the palm or a finger would hit what the camera saw).
@@ -23,9 +29,17 @@ from __future__ import annotations
 
 import numpy as np
 
+from grasp_bench.labelling.fitness import FitnessConfig
 from grasp_bench.labelling.starts import WIDTH_MARGIN
 from grasp_bench.world.gripper import GripperConfig, box_corners, gripper_boxes, world_boxes
 from grasp_bench.world.trial import GraspTrialConfig
+
+#: The farthest (m) a grasp is backed off its approach to clear the table.
+MAX_LIFT = 0.015
+#: The height (m) of a lifted grasp's lowest box corner: the labeller's fingertip height.
+TIP_HEIGHT = FitnessConfig().tip_clearance / 2
+#: Grasps approaching at least this steeply downwards (the approach's -z component) are lifted.
+STEEP = 0.5
 
 
 def _local(points: np.ndarray, position: np.ndarray, rot: np.ndarray) -> np.ndarray:
@@ -88,13 +102,37 @@ def feasible(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
     return out
 
 
+def lifted(position: np.ndarray, quaternion: np.ndarray, width: np.ndarray,
+           gripper: GripperConfig | None = None, open_margin: float | None = None,
+           clearance: float = TIP_HEIGHT) -> np.ndarray:
+    """Grasp centres (g, 3), those approaching steeply downwards with a gripper box corner
+    below ``clearance`` (at the grasp pose, opened ``width``, or at the pre-grasp, opened
+    ``open_margin`` wider) backed off along the approach until it is at ``clearance``, by at
+    most MAX_LIFT."""
+    g = gripper or GripperConfig()
+    margin = GraspTrialConfig().open_margin if open_margin is None else open_margin
+    w = np.asarray(width, dtype=np.float64)
+    centres, rot, half = world_boxes(position, quaternion, w, g)
+    approach = rot[:, :, 0]
+    pre_c, _, pre_h = world_boxes(position - approach * g.pregrasp_offset, quaternion,
+                                  np.minimum(w + margin, g.max_width), g)
+    lowest = np.minimum(box_corners(centres, rot, half)[..., 2].min(axis=(-1, -2)),
+                        box_corners(pre_c, rot, pre_h)[..., 2].min(axis=(-1, -2)))
+    down = -approach[:, 2]
+    lift = np.where(down >= STEEP, (clearance - lowest) / np.maximum(down, STEEP), 0.0)
+    lift = np.clip(lift, 0.0, MAX_LIFT)
+    out: np.ndarray = np.asarray(position, np.float64) - approach * lift[:, None]
+    return out
+
+
 def select(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
-           width: np.ndarray, top_k: int) -> tuple[np.ndarray, np.ndarray, int]:
+           width: np.ndarray, top_k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """The robot's choice among candidates (g, in order of preference): the indices of its
-    top_k (feasible ones first, in order), every candidate's opening (clearing_width) and how
-    many candidates it skipped before its top grasp."""
+    top_k (feasible ones first, in order), every candidate's centre (lifted) and opening
+    (clearing_width), and how many candidates it skipped before its top grasp."""
     opening = clearing_width(points, position, quaternion, width)
-    ok = feasible(points, position, quaternion, opening)
+    centre = lifted(position, quaternion, opening)
+    ok = feasible(points, centre, quaternion, opening)
     chosen = np.concatenate([np.flatnonzero(ok), np.flatnonzero(~ok)])[:top_k]
     skipped = int(np.argmax(ok)) if ok.any() else len(ok)
-    return chosen, opening, skipped
+    return chosen, centre, opening, skipped

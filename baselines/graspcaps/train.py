@@ -406,7 +406,7 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
         at = world[order] - offset[order, None] * quat_to_matrix(q)[:, :, 0]
         opening = width[order].astype(np.float64)
         if cfg.candidates:
-            chosen, opening, skip = select(world, at, q, opening, cfg.top_k)
+            chosen, at, opening, skip = select(world, at, q, opening, cfg.top_k)
             skipped += skip
         else:
             chosen = np.arange(min(cfg.top_k, len(order)))
