@@ -194,7 +194,7 @@ def test_the_robot_skips_grasps_under_the_table_or_inside_the_cloud():
 
 
 def test_the_robot_opens_for_what_it_sees_and_keeps_its_approach_clear():
-    from baselines.graspcaps.selection import clearing_width, feasible, select
+    from baselines.graspcaps.selection import centred, feasible, select
     from grasp_bench.labelling.starts import WIDTH_MARGIN
     from grasp_bench.transforms import matrix_to_quat
     from grasp_bench.world.gripper import GripperConfig
@@ -206,14 +206,21 @@ def test_the_robot_opens_for_what_it_sees_and_keeps_its_approach_clear():
     down = matrix_to_quat(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]))[None]
     at = np.array([[0.0, 0.0, g.pad_length / 2 + 0.02]])
     # Predicted 2 cm: opened to the box's 6 cm across the fingers plus the margin.
-    w = clearing_width(box, at, down, np.array([0.02]))
+    c, w = centred(box, at, down, np.array([0.02]))
     assert 0.06 + WIDTH_MARGIN - 0.003 < w[0] <= 0.06 + WIDTH_MARGIN
+    assert np.abs(c - at).max() < 0.002  # already in the middle
     assert feasible(box, at, down, np.array([0.02])).tolist() == [False]
     assert feasible(box, at, down, w).tolist() == [True]
-    # A wider prediction is kept; nothing opens past the stroke.
-    assert clearing_width(box, at, down, np.array([0.12]))[0] == pytest.approx(0.12)
+    # 2 cm off centre across the closing axis: moved back to the middle, the same opening.
+    off = at + np.array([0.0, 0.02, 0.0])
+    c2, w2 = centred(box, off, down, np.array([0.02]))
+    assert np.abs(c2 - c).max() < 1e-9 and w2[0] == pytest.approx(w[0])
+    # A wider prediction is kept; nothing opens past the stroke, and a cloud wider than the
+    # stroke does not move the grasp.
+    assert centred(box, at, down, np.array([0.12]))[1][0] == pytest.approx(0.12)
     wide = box * np.array([1.0, 3.0, 1.0])  # 18 cm across
-    assert clearing_width(wide, at, down, np.array([0.02]))[0] == pytest.approx(g.max_width)
+    c3, w3 = centred(wide, off, down, np.array([0.02]))
+    assert w3[0] == pytest.approx(g.max_width) and np.allclose(c3, off)
     # Approaching sideways along +y through the box: the fingers' and palm's path crosses the
     # cloud on the way in (the grasp pose alone is clear: it is past the box).
     side = matrix_to_quat(np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]]))[None]
@@ -232,7 +239,8 @@ def test_the_robot_opens_for_what_it_sees_and_keeps_its_approach_clear():
                                               np.concatenate([side, down]),
                                               np.array([0.1, 0.02]), 2)
     assert chosen.tolist() == [1, 0] and skipped == 1 and opening[1] == pytest.approx(w[0])
-    assert np.allclose(centre, np.concatenate([past, at]))  # both clear the table: not moved
+    # Neither is lifted (both clear the table); the box's is centred to within its sampling.
+    assert np.abs(centre - np.concatenate([past, at])).max() < 0.002
 
 
 def test_the_robot_lifts_a_grasp_whose_fingertips_would_end_in_the_table():

@@ -3,12 +3,12 @@
 
 The candidates are the best points by smoothed predicted fitness, in that order. For each:
 
-1. **Open wide enough for what it sees.** The cloud points the pads would close on (those
-   between the finger boxes' x and z extents) span some distance across the closing axis; the
-   opening is at least that plus ``WIDTH_MARGIN`` (the heuristic's margin), never more than
-   the gripper's stroke. A predicted width only ever opens the gripper wider: the fingers
-   close until they touch, so a wider start costs nothing but room, while a width narrower
-   than the object puts a finger into it.
+1. **Centre on what it sees and open wide enough.** The cloud points the pads would close
+   on (those between the finger boxes' x and z extents) span some distance across the
+   closing axis: where that plus ``WIDTH_MARGIN`` (the heuristic's margin) fits the stroke,
+   the grasp moves across to their middle and opens at least that wide. A predicted width
+   only ever opens the gripper wider: the fingers close until they touch, so a wider start
+   costs nothing but room, while a width narrower than the object puts a finger into it.
 2. **Fingertips onto the table, not into it.** A grasp approaching from above (at least 30
    degrees below the horizontal) whose lowest box corner would end under the table is backed
    off along its approach until that corner is ``TIP_HEIGHT`` above it (where the labeller
@@ -49,25 +49,38 @@ def _local(points: np.ndarray, position: np.ndarray, rot: np.ndarray) -> np.ndar
     return out
 
 
-def clearing_width(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
-                   width: np.ndarray, gripper: GripperConfig | None = None,
-                   margin: float = WIDTH_MARGIN) -> np.ndarray:
-    """Each grasp's opening (g,): its ``width`` or, if wider, twice the farthest distance
-    across the closing axis of a cloud point between the fingers' x and z extents, plus
-    ``margin``; at most the gripper's stroke. Points farther out than the stroke are not
-    between the fingers and do not count."""
+def centred(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
+            width: np.ndarray, gripper: GripperConfig | None = None,
+            margin: float = WIDTH_MARGIN) -> tuple[np.ndarray, np.ndarray]:
+    """Each grasp's centre (g, 3) and opening (g,) for what the cloud shows between its
+    fingers: the points between the fingers' x and z extents, up to a stroke either side of
+    the centre, span some distance across the closing axis; where that plus ``margin`` fits
+    the stroke, the centre moves across to their middle and opens at least that wide (the
+    jaws close symmetrically: off centre, one finger lands first and pushes). Otherwise the
+    centre stays, opened for the farthest point within half a stroke. A wider predicted
+    ``width`` is kept; nothing opens past the stroke."""
     g = gripper or GripperConfig()
     from grasp_bench.transforms import quat_to_matrix
 
-    local = _local(points, position, quat_to_matrix(quaternion))
+    rot = quat_to_matrix(quaternion)
+    local = _local(points, position, rot)
     back = g.pad_length / 2 + g.finger_back
+    y = local[..., 1]
     band = ((local[..., 0] > -back) & (local[..., 0] < g.pad_length / 2)
-            & (np.abs(local[..., 2]) < g.pad_width / 2)
-            & (np.abs(local[..., 1]) < g.max_width / 2))
-    reach = np.where(band, np.abs(local[..., 1]), 0.0).max(axis=1, initial=0.0)
-    need = np.where(band.any(axis=1), 2 * reach + margin, 0.0)
-    out: np.ndarray = np.minimum(np.maximum(np.asarray(width, np.float64), need), g.max_width)
-    return out
+            & (np.abs(local[..., 2]) < g.pad_width / 2) & (np.abs(y) < g.max_width))
+    seen = band.any(axis=1)
+    lo = np.where(seen, np.where(band, y, np.inf).min(axis=1, initial=np.inf), 0.0)
+    hi = np.where(seen, np.where(band, y, -np.inf).max(axis=1, initial=-np.inf), 0.0)
+    fits = seen & (hi - lo + margin <= g.max_width)
+    shift = np.where(fits, (lo + hi) / 2, 0.0)
+    near = band & (np.abs(y) < g.max_width / 2)
+    reach = np.where(near, np.abs(y), 0.0).max(axis=1, initial=0.0)
+    need = np.where(fits, hi - lo + margin,
+                    np.where(near.any(axis=1), 2 * reach + margin, 0.0))
+    centre: np.ndarray = np.asarray(position, np.float64) + rot[:, :, 1] * shift[:, None]
+    opening: np.ndarray = np.minimum(np.maximum(np.asarray(width, np.float64), need),
+                                     g.max_width)
+    return centre, opening
 
 
 def feasible(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
@@ -128,10 +141,10 @@ def lifted(position: np.ndarray, quaternion: np.ndarray, width: np.ndarray,
 def select(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
            width: np.ndarray, top_k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """The robot's choice among candidates (g, in order of preference): the indices of its
-    top_k (feasible ones first, in order), every candidate's centre (lifted) and opening
-    (clearing_width), and how many candidates it skipped before its top grasp."""
-    opening = clearing_width(points, position, quaternion, width)
-    centre = lifted(position, quaternion, opening)
+    top_k (feasible ones first, in order), every candidate's centre and opening (centred,
+    then lifted), and how many candidates it skipped before its top grasp."""
+    centre, opening = centred(points, position, quaternion, width)
+    centre = lifted(centre, quaternion, opening)
     ok = feasible(points, centre, quaternion, opening)
     chosen = np.concatenate([np.flatnonzero(ok), np.flatnonzero(~ok)])[:top_k]
     skipped = int(np.argmax(ok)) if ok.any() else len(ok)
