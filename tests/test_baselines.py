@@ -157,19 +157,23 @@ def test_pointwise_heads_follow_the_points_and_the_thesis_heads_do_not(capsules)
 
 
 def test_predicted_grasps_are_placed_by_the_predicted_offset(trained, tiny_dataset):
-    """position = point - offset * approach: the predictions file's grasp centres lie on the
-    approach line through a cloud point, the predicted offset away from it."""
+    """position = point - offset * approach, then centred across the closing axis (the
+    selection): each grasp centre lies in the plane of its approach and closing axes through
+    the cloud point it was predicted at (found by its quaternion among the per-point ones)."""
     from grasp_bench.transforms import quat_to_matrix
 
     arrays, _ = read_predictions(trained["graspcaps-pointwise"]["predictions"])
     data, _ = read(tiny_dataset[0])
-    g = arrays["grasps"]
-    x = quat_to_matrix(g["quaternion"].astype(np.float64))[:, :, 0]
-    for pos, ax, c in zip(g["position"].astype(np.float64), x, g["cloud_index"], strict=True):
+    g, rows = arrays["grasps"], arrays["clouds"]
+    frames = quat_to_matrix(g["quaternion"].astype(np.float64))
+    for pos, q, rot, c in zip(g["position"].astype(np.float64), g["quaternion"], frames,
+                              g["cloud_index"], strict=True):
         pts = data["clouds"]["points"][c].astype(np.float64)
-        rel = pts - pos
-        perp = np.linalg.norm(rel - (rel @ ax)[:, None] * ax, axis=1)
-        assert perp.min() < 1e-5
+        per_point = rows["point_quaternion"][np.flatnonzero(rows["cloud_index"] == c)[0]]
+        source = np.flatnonzero(np.abs(per_point @ q) > 1 - 1e-6)
+        assert len(source) >= 1
+        off_plane = np.abs((pts[source] - pos) @ rot[:, 2])
+        assert off_plane.min() < 1e-5
 
 
 def test_the_robot_skips_grasps_under_the_table_or_inside_the_cloud():
