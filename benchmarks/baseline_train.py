@@ -13,6 +13,9 @@ import sys
 import tempfile
 import time
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 import torch
 
 from baselines.graspcaps.train import run

@@ -10,6 +10,9 @@ import json
 import os
 import sys
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 import numpy as np
 import open3d as o3d
 

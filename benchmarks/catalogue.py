@@ -9,6 +9,9 @@ import tempfile
 import time
 from pathlib import Path
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 import numpy as np
 
 from grasp_bench.world.catalogue import DEFAULT_CATALOGUE, Catalogue, build_catalogue, load_recipe

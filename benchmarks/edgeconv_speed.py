@@ -11,6 +11,9 @@ import os
 import sys
 import time
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 import torch
 
 from baselines.graspcaps.loss import total_loss

@@ -10,6 +10,9 @@ import os
 import sys
 import time
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 import numpy as np
 
 from grasp_bench.labelling.annealing import AnnealConfig, label_cloud

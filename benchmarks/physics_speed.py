@@ -23,6 +23,9 @@ import time
 from pathlib import Path
 from typing import Any
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 import numpy as np
 
 from grasp_bench.classes import CLASSES

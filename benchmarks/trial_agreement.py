@@ -32,6 +32,9 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))

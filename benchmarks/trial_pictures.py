@@ -14,6 +14,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 import numpy as np
 
 from grasp_bench.transforms import matrix_to_quat, quat_to_matrix

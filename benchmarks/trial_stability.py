@@ -20,6 +20,9 @@ import sys
 import time
 from typing import Any
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 import numpy as np
 
 from grasp_bench.classes import CLASSES

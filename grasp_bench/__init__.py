@@ -6,6 +6,11 @@ command line starts instantly. Each stage lives in its own module (see ``DESIGN.
 
 from __future__ import annotations
 
+from grasp_bench import determinism
+
+# Before anything imports numpy: the same bits on every x86-64 machine (grasp_bench/determinism).
+determinism.pin()
+
 __version__ = "0.1.0"
 
 __all__ = ["__version__"]

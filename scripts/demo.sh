@@ -20,9 +20,9 @@ $gb capture mug_01 --seed 0 --out outputs/capture_mug_01
 $gb labels show mug_01 --seed 0 --out outputs/labels_mug_01.png
 $gb labels report --objects novel --top 4 --spread 4 --workers 2 --out outputs/labels_novel
 $gb generate --preset small --workers 2 --out outputs/datasets
-$gb info outputs/datasets/grasp_bench-small-v0.5.0.h5
-$gb verify outputs/datasets/grasp_bench-small-v0.5.0.h5 --samples 3
-ds=outputs/datasets/grasp_bench-small-v0.5.0.h5
+$gb info outputs/datasets/grasp_bench-small-v0.6.0.h5
+$gb verify outputs/datasets/grasp_bench-small-v0.6.0.h5 --samples 3
+ds=outputs/datasets/grasp_bench-small-v0.6.0.h5
 # One training seed here; leaderboard entries average every seed given to `leaderboard add`.
 $gb baseline graspcaps-pointwise --preset cpu-small --dataset "$ds" --out outputs/runs --seed 0 \
     | tee outputs/runs/baseline-graspcaps-pointwise-seed0.json

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import os
 
+import grasp_bench  # noqa: F401  (first: it pins numpy's loops before numpy is imported)
+
+# isort: split
 import numpy as np
 import pytest
 

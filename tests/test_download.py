@@ -466,7 +466,7 @@ def test_shipped_registry_is_valid_and_not_hosted():
     reg = load_registry()
     assert reg.names() == ["grasp_bench-small", "grasp_bench-thesis"]
     small = reg.resolve("grasp_bench-small")
-    assert small.spec == "grasp_bench-small@0.5.0" and small.mirrors == ()
+    assert small.spec == "grasp_bench-small@0.6.0" and small.mirrors == ()
     assert small.regenerate == "grasp-bench generate --preset small --out DIR"
     for e in reg.entries:
         preset = ROOT / "grasp_bench" / "presets" / f"generate-{e.name.split('-', 1)[1]}.toml"
@@ -486,7 +486,7 @@ def test_unknown_name_and_version_list_the_valid_ones(tmp_path):
     result = CliRunner().invoke(main, ["download", "grasp_bench-huge"])
     assert "valid names are: grasp_bench-small, grasp_bench-thesis" in _one_line_error(result)
     result = CliRunner().invoke(main, ["cite", "grasp_bench-small@9.9.9"])
-    assert "valid versions are: 0.5.0" in _one_line_error(result)
+    assert "valid versions are: 0.6.0" in _one_line_error(result)
     result = CliRunner().invoke(main, ["cite", "small@latest"])
     assert "NAME@VERSION" in _one_line_error(result)
 
@@ -546,7 +546,7 @@ def test_cite_prints_the_dataset_and_the_thesis():
     result = CliRunner().invoke(main, ["cite", "grasp_bench-small"])
     assert result.exit_code == 0, result.output
     text = result.stdout
-    assert text.startswith("@misc{grasp_bench-small-0.5.0,")
+    assert text.startswith("@misc{grasp_bench-small-0.6.0,")
     assert "{{grasp\\_bench developers}}" in text  # a corporate author, LaTeX-safe
     assert "@mastersthesis{graspcaps_thesis," in text
     assert "Are capsule networks sufficient for grasping familiar objects?" in text

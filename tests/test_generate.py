@@ -63,7 +63,7 @@ def _start_tiny(out: Path) -> tuple[subprocess.Popen, Path, list[str], dict[str,
     env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
     proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
-    return proc, output_path(out, TINY).with_name("grasp_bench-tiny-v0.5.0.work") / "jobs", cmd, env
+    return proc, output_path(out, TINY).with_name("grasp_bench-tiny-v0.6.0.work") / "jobs", cmd, env
 
 
 def test_kill_minus_nine_then_resume_gives_the_same_bytes(tiny, tmp_path):
@@ -106,7 +106,7 @@ def test_a_damaged_or_swapped_job_file_is_redone_to_the_same_bytes(catalogue, ti
     import dataclasses
 
     out, _ = generate(catalogue, TINY, tmp_path / "a")
-    jobs = out.with_name("grasp_bench-tiny-v0.5.0.work") / "jobs"
+    jobs = out.with_name("grasp_bench-tiny-v0.6.0.work") / "jobs"
     captures = sorted(jobs.glob("capture-*.npz"))
     labels = sorted(jobs.glob("label-*.npz"))
     verified = sorted(jobs.glob("verify-*.npz"))
@@ -118,7 +118,7 @@ def test_a_damaged_or_swapped_job_file_is_redone_to_the_same_bytes(catalogue, ti
     np.savez(verified[0], **data)
     other = dataclasses.replace(TINY, master_seed=7, per_class=1)
     other_out, _ = generate(catalogue, dataclasses.replace(other, name="other"), tmp_path / "b")
-    other_label = next(other_out.with_name("other-v0.5.0.work").joinpath("jobs").glob(
+    other_label = next(other_out.with_name("other-v0.6.0.work").joinpath("jobs").glob(
         "label-*.npz"))
     shutil.copy(other_label, jobs / other_label.name)
     with caplog.at_level("WARNING"):

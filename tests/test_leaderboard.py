@@ -120,3 +120,27 @@ def test_leaderboard_reads_the_current_folder_or_says_what_to_pass(tmp_path, mon
     assert r.exit_code == 0, r.output
     assert (tmp_path / "leaderboard" / "index.html").read_text() == (
         LEADERBOARD_DIR / "index.html").read_text()
+
+
+def test_each_table_says_whether_its_dataset_can_be_made_again(oracle_score, tmp_path):
+    from pathlib import Path
+
+    from grasp_bench.publishing.registry import load_registry
+    from grasp_bench.scoring.leaderboard import groups, markdown, provenance
+
+    small = load_registry().resolve("grasp_bench-small")
+    entry = make_entry([oracle_score], seeds=[0], parameters=0, command="c")
+    made = dict(entry, dataset=small.spec, content_hash=small.content_hash)
+    stale = dict(entry, dataset=small.spec, content_hash="0" * 64)
+    line = provenance(small.spec, [(Path("a.json"), made)])
+    assert line.startswith("reproducible") and small.regenerate in line
+    assert provenance(small.spec, [(Path("b.json"), stale)]).startswith("not reproducible")
+    # the unknown tiny version and a table mixing two hashes are not reproducible either
+    assert provenance(entry["dataset"], [(Path("c.json"), entry)]).startswith("not")
+    assert provenance(small.spec, [(Path("a.json"), made), (Path("b.json"), stale)]
+                      ).startswith("not")
+    stale_other = dict(stale, dataset="grasp_bench-small@0.5.0")
+    tables = groups([(Path("b.json"), stale_other), (Path("a.json"), made)])
+    assert [t[0] for t in tables] == [small.spec, "grasp_bench-small@0.5.0"]  # reproducible first
+    text = markdown(tables)
+    assert text.index("Dataset reproducible") < text.index("Dataset not reproducible")

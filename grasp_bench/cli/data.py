@@ -44,6 +44,8 @@ def generate_cmd(preset: str, out: Path, catalogue_dir: Path | None, workers: in
     else:
         path, summary = generate(Catalogue.load(catalogue_dir), load_generate_config(preset),
                                  out, runner=runner)
+    if real is None:
+        _published(path, summary)
     if as_json:
         _emit_json(summary)
         return
@@ -61,6 +63,22 @@ def generate_cmd(preset: str, out: Path, catalogue_dir: Path | None, workers: in
                    f"{summary['best_verified_all']}, at least once in "
                    f"{summary['best_verified_some']} of {summary['grasping_clouds']} clouds")
     _echo_per_class(summary["per_class"])
+    if summary.get("published") is not None:
+        click.echo(f"  {summary['published_line']}")
+
+
+def _published(path: Path, summary: dict) -> None:
+    """Record in ``summary`` whether ``path`` is the published version of its name, bit for
+    bit (``published``: True, False, or None where the registry records no content hash)."""
+    import h5py
+
+    from grasp_bench.publishing.registry import published_check
+
+    with h5py.File(path, "r") as f:
+        a = f.attrs
+        got = published_check(str(a["dataset_name"]), str(a["dataset_version"]),
+                              str(a["content_hash"]))
+    summary["published"], summary["published_line"] = got if got else (None, "")
 
 
 @main.command("info")

@@ -12,11 +12,28 @@ if TYPE_CHECKING:
     pass
 
 
+class _Pinned:
+    """A job that first checks numpy runs its machine-independent loops where it runs (in
+    this process, a local worker or a Dask worker on another machine)."""
+
+    def __init__(self, fn: Callable[[Any], Any]):
+        self.fn = fn
+
+    def __call__(self, job: Any) -> Any:
+        from grasp_bench.determinism import require_pinned
+
+        require_pinned()
+        return self.fn(job)
+
+
 class Runner:
     """Runs jobs on a local process pool (``workers``) or a Dask cluster (``scheduler``)."""
 
     def __init__(self, workers: int = 1, scheduler: str | None = None,
                  client: Any = None):
+        from grasp_bench.determinism import require_pinned
+
+        require_pinned()  # the parent assembles and ranks too
         self.workers = workers
         self.scheduler = scheduler
         self.client = client
@@ -31,6 +48,7 @@ class Runner:
     def map(self, fn: Callable[[Any], Any], jobs: Sequence[Any], desc: str) -> list[Any]:
         if not jobs:
             return []
+        fn = _Pinned(fn)
         if self.client is not None or self.scheduler is not None:
             return self._dask(fn, jobs, desc)
         if self.workers <= 1:

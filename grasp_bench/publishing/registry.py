@@ -54,7 +54,7 @@ def parse_spec(spec: str) -> tuple[str, str | None]:
     name, sep, version = spec.partition("@")
     if not _NAME.fullmatch(name) or (sep and not is_semver(version)):
         raise ConfigError(f"{spec!r} is not NAME or NAME@VERSION with a semantic version "
-                          "(e.g. grasp_bench-small@0.5.0)")
+                          "(e.g. grasp_bench-small@0.6.0)")
     return name, (version if sep else None)
 
 
@@ -228,6 +228,21 @@ class Registry:
         return next(e for e in self.entries if e.name == name and e.version == version)
 
 
+def published_check(name: str, version: str, content_hash: str,
+                    registry: Registry | None = None) -> tuple[bool, str] | None:
+    """Whether a generated file's arrays are the published ``name@version``'s bit for bit,
+    and a line that says so; None when the registry records no content hash for it."""
+    reg = registry or load_registry()
+    entry = next((e for e in reg.entries if e.name == name and e.version == version), None)
+    if entry is None or not entry.content_hash:
+        return None
+    if entry.content_hash == content_hash:
+        return True, f"the published {entry.spec}, bit for bit (content hash {content_hash[:12]})"
+    return False, (f"content hash {content_hash[:12]} is not the published {entry.spec}'s "
+                   f"{entry.content_hash[:12]}: this code or this machine makes other bits "
+                   "(grasp_bench/determinism.py says what is pinned)")
+
+
 def load_registry(path: str | Path | None = None) -> Registry:
     """Read and check a registry file (default: the one shipped with grasp_bench)."""
     path = DEFAULT_REGISTRY if path is None else Path(path)
@@ -254,7 +269,7 @@ def registry_from_dict(data: dict[str, Any], path: Path) -> Registry:
             name, version = parse_spec(spec)
         except ConfigError:
             raise ConfigError(f"{where}: the key must be NAME@VERSION with a semantic version "
-                              "(e.g. grasp_bench-small@0.5.0)") from None
+                              "(e.g. grasp_bench-small@0.6.0)") from None
         if version is None:
             raise ConfigError(f"{where}: the key must name a version (NAME@VERSION)")
         t = from_dict(_Table, table, where)

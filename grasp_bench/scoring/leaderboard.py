@@ -270,13 +270,38 @@ def groups(entries: list[tuple[Path, dict[str, Any]]]
                 -(nominal["mean"] if nominal else -1.0), item[0].name)
 
     out = []
-    # Tables with measured rows first; a split with only the thesis' reported rows last.
-    for dataset, split in sorted(found, key=lambda g: (g not in {(e["dataset"], e["split"])
-                                                                 for _, e in measured}, g)):
+    # Tables with measured rows first, those of a reproducible dataset before the others; a
+    # split with only the thesis' reported rows last.
+    with_rows = {(e["dataset"], e["split"]) for _, e in measured}
+
+    def order(g: tuple[str, str]) -> tuple[bool, bool, tuple[str, str]]:
+        rows = [(p, e) for p, e in measured if (e["dataset"], e["split"]) == g]
+        return (g not in with_rows,
+                not provenance(g[0], rows).startswith("reproducible"), g)
+
+    for dataset, split in sorted(found, key=order):
         mine = sorted([(p, e) for p, e in measured
                        if (e["dataset"], e["split"]) == (dataset, split)], key=key)
         out.append((dataset, split, mine + [(p, e) for p, e in reported if e["split"] == split]))
     return out
+
+
+def provenance(dataset: str, rows: list[tuple[Path, dict[str, Any]]]) -> str:
+    """Whether a table's dataset can be made again: its content hash against the one the
+    shipped registry publishes for that version ('' for the thesis' reported rows)."""
+    from grasp_bench.publishing.registry import load_registry
+
+    hashes = {e["content_hash"] for _, e in rows if not e["reported"]}
+    if not hashes:
+        return ""
+    name, _, version = dataset.partition("@")
+    entry = next((e for e in load_registry().entries
+                  if e.name == name and e.version == version), None)
+    if entry is not None and entry.content_hash and hashes == {entry.content_hash}:
+        return f"reproducible: `{entry.regenerate}` makes these bits on any x86-64 machine"
+    return ("not reproducible: no published version has this content hash (made before "
+            "grasp_bench pinned numpy's and OpenBLAS' CPU-dependent code, on a machine that "
+            "rounded differently); kept as the record of what was measured")
 
 
 def kind(entry: dict[str, Any]) -> str:
@@ -310,8 +335,10 @@ def markdown(tables: list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]) -
     """LEADERBOARD.md: one table per dataset and split."""
     md = ["# grasp_bench leaderboard", "", INTRO, ""]
     for dataset, split, rows in tables:
-        md += [f"## {dataset}, split {split}", "", "| " + " | ".join(_HEAD) + " |",
-               "|" + "---|" * len(_HEAD)]
+        md += [f"## {dataset}, split {split}", ""]
+        line = provenance(dataset, rows)
+        md += [f"Dataset {line}.", ""] if line else []
+        md += ["| " + " | ".join(_HEAD) + " |", "|" + "---|" * len(_HEAD)]
         for path, e in rows:
             seeds = "reported" if e["reported"] else str(len(e["seeds"]))
             params = f"{e['parameters']:,}" if e.get("parameters") else "-"

@@ -16,7 +16,7 @@ import re
 from pathlib import Path
 from typing import Any
 
-from grasp_bench.scoring.leaderboard import INTRO, METRICS, cell_parts, kind, label
+from grasp_bench.scoring.leaderboard import INTRO, METRICS, cell_parts, kind, label, provenance
 
 #: Which end of each metric is better (for the first click on its heading).
 LOWER_IS_BETTER = frozenset({"rotation_error_deg"})
@@ -33,6 +33,7 @@ _STYLE = """
 body{font-family:system-ui,sans-serif;margin:1.5em 2em;color:#222;max-width:110em}
 h1{margin-bottom:.2em}p.intro{max-width:60em;line-height:1.45;color:#444}
 section{margin:2em 0}h2{margin:.2em 0}.hash{color:#555;margin:.2em 0 .6em}
+.provenance{margin:.2em 0 .6em}.not-reproducible{color:#a33}
 code{font-family:ui-monospace,monospace;font-size:.92em;background:#f2f2f2;padding:0 .2em}
 table{border-collapse:collapse;font-size:.9em}
 th,td{border-bottom:1px solid #ddd;padding:.35em .6em;text-align:right;vertical-align:top}
@@ -144,6 +145,9 @@ def page(tables: list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]) -> st
         if hashes:
             out.append('<p class="hash">content hash ' + ", ".join(
                 f"<code>{h}</code>" for h in hashes) + "</p>")
+            line = provenance(dataset, rows)
+            out.append(f'<p class="provenance {line.split(":")[0].replace(" ", "-")}">'
+                       f"{_inline(line[0].upper() + line[1:])}</p>")
         else:
             out.append('<p class="hash">numbers reported on the thesis\' own data</p>')
         out += ['<table class="board">', "<thead><tr>" + "".join(head) + "</tr></thead>"]
