@@ -10,9 +10,10 @@ content hashes: under numpy's full dispatch, without its AVX-512 loops, with Ope
 kernels, and on the machine that first made it. So grasp_bench turns numpy's dispatched loops
 off and names OpenBLAS' kernels (Nehalem: SSE4.2, what numpy's X86_V2 baseline assumes) and
 its threads (one) before numpy is imported (``pin``, from ``grasp_bench/__init__``), and
-every job checks that where it runs (``require_pinned``, from data/runner). The cost is speed
-in numpy's vector loops and in large matrix products, which the pipeline has few of; the
-generation benchmarks measure it. Libraries with their own dispatch that the pipeline uses
+every job checks that where it runs (``require_pinned``, from data/runner). Measured, it
+costs nothing: the thesis preset generates in 797 s pinned and 785 s not, the labeller and
+the captures run as fast (benchmarks/generate_speed.py, labeller_speed.py, capture_speed.py).
+Libraries with their own dispatch that the pipeline uses
 (Open3D's Embree, with AVX and AVX2 kernels only; Bullet and FCL, compiled without dispatch)
 give the same bits on every AVX2 machine.
 

@@ -211,6 +211,11 @@ class Registry:
         """The versions of dataset ``name``, oldest first."""
         return sorted((e.version for e in self.entries if e.name == name), key=semver_key)
 
+    def entry(self, name: str, version: str) -> DatasetEntry | None:
+        """The entry of ``name`` at exactly ``version``, or None."""
+        return next((e for e in self.entries if e.name == name and e.version == version),
+                    None)
+
     def resolve(self, spec: str) -> DatasetEntry:
         """The entry for ``NAME@VERSION``, or for ``NAME`` its newest version (the newest
         release; a pre-release only when there is no release)."""
@@ -225,15 +230,16 @@ class Registry:
         elif version not in versions:
             raise ConfigError(f"{name} has no version {version} in {self.path}; valid versions "
                               f"are: {', '.join(versions)}")
-        return next(e for e in self.entries if e.name == name and e.version == version)
+        entry = self.entry(name, version)
+        assert entry is not None  # the version is one of versions(name)
+        return entry
 
 
 def published_check(name: str, version: str, content_hash: str,
                     registry: Registry | None = None) -> tuple[bool, str] | None:
     """Whether a generated file's arrays are the published ``name@version``'s bit for bit,
     and a line that says so; None when the registry records no content hash for it."""
-    reg = registry or load_registry()
-    entry = next((e for e in reg.entries if e.name == name and e.version == version), None)
+    entry = (registry or load_registry()).entry(name, version)
     if entry is None or not entry.content_hash:
         return None
     if entry.content_hash == content_hash:

@@ -295,8 +295,7 @@ def provenance(dataset: str, rows: list[tuple[Path, dict[str, Any]]]) -> str:
     if not hashes:
         return ""
     name, _, version = dataset.partition("@")
-    entry = next((e for e in load_registry().entries
-                  if e.name == name and e.version == version), None)
+    entry = load_registry().entry(name, version)
     if entry is not None and entry.content_hash and hashes == {entry.content_hash}:
         return f"reproducible: `{entry.regenerate}` makes these bits on any x86-64 machine"
     return ("not reproducible: no published version has this content hash (made before "
