@@ -272,6 +272,27 @@ def test_the_robot_lifts_a_grasp_whose_fingertips_would_end_in_the_table():
     assert np.allclose(lifted(low, side, np.array([0.08])), low)
 
 
+def test_the_guarded_move_down_takes_only_shallow_grasps_from_above_to_the_table():
+    from baselines.graspcaps.selection import TIP_HEIGHT, lifted, select
+    from grasp_bench.transforms import matrix_to_quat
+    from grasp_bench.world.gripper import GripperConfig
+
+    g = GripperConfig()
+    down = matrix_to_quat(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]))[None]
+    w = np.array([0.08])
+    # Fingertips 4.6 mm above the table (a knife's pads closing over it): off by default,
+    # taken down to TIP_HEIGHT with a 1 cm drop, left alone when 2 cm above.
+    shallow = np.array([[0.0, 0.0, g.pad_length / 2 + 0.0046]])
+    assert np.allclose(lifted(shallow, down, w), shallow)
+    low = lifted(shallow, down, w, drop=0.01)
+    assert low[0, 2] - shallow[0, 2] == pytest.approx(TIP_HEIGHT - 0.0046)
+    high = shallow + np.array([0.0, 0.0, 0.02])
+    assert np.allclose(lifted(high, down, w, drop=0.01), high)
+    knife = np.random.default_rng(3).uniform([-0.1, -0.005, 0.0], [0.1, 0.005, 0.003], (400, 3))
+    centre = select(knife, shallow, down, w, 1, drop=0.01)[1]
+    assert centre[0, 2] == pytest.approx(low[0, 2])
+
+
 @pytest.mark.parametrize("model", ["graspcaps", "graspcaps-pointwise"])
 def test_the_thesis_preset_takes_a_step_of_each_stage_at_full_width(tiny_dataset, model):
     """The GPU preset is known to work before anyone spends a GPU on it: at the thesis' full

@@ -15,6 +15,12 @@ The candidates are the best points by smoothed predicted fitness, in that order.
    puts its fingertip grasps, and the trial's guarded move presses them onto the table), by
    at most ``MAX_LIFT``: on a flat object a few millimetres thick, a centre predicted a few
    millimetres too deep is the difference between a pinch and a finger in the table.
+   With ``drop`` > 0 (the presets': 1 cm) the move goes the other way too, a guarded move
+   down: a grasp from
+   above whose lowest corner ends at most ``drop`` over ``TIP_HEIGHT`` is moved on along
+   its approach down to it, so a centre predicted a few millimetres too shallow still
+   closes at the table (a knife lies 2-5 mm high; the trial presses only grasps ending
+   within its ``tip_snap`` onto the table). Grasps ending higher stay where they are.
 3. **Skip what no arm would try**: a gripper box corner under the table at the grasp pose or
    at the pre-grasp (opened ``open_margin`` wider, as the trial opens it), or a cloud point
    inside a box at the grasp pose or inside the volume a box sweeps from the pre-grasp to
@@ -117,11 +123,12 @@ def feasible(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
 
 def lifted(position: np.ndarray, quaternion: np.ndarray, width: np.ndarray,
            gripper: GripperConfig | None = None, open_margin: float | None = None,
-           clearance: float = TIP_HEIGHT) -> np.ndarray:
+           clearance: float = TIP_HEIGHT, drop: float = 0.0) -> np.ndarray:
     """Grasp centres (g, 3), those approaching steeply downwards with a gripper box corner
     below ``clearance`` (at the grasp pose, opened ``width``, or at the pre-grasp, opened
     ``open_margin`` wider) backed off along the approach until it is at ``clearance``, by at
-    most MAX_LIFT."""
+    most MAX_LIFT; with ``drop`` (m), those whose lowest corner is above ``clearance`` by at
+    most ``drop`` moved on along the approach down to it."""
     g = gripper or GripperConfig()
     margin = GraspTrialConfig().open_margin if open_margin is None else open_margin
     w = np.asarray(width, dtype=np.float64)
@@ -133,18 +140,21 @@ def lifted(position: np.ndarray, quaternion: np.ndarray, width: np.ndarray,
                         box_corners(pre_c, rot, pre_h)[..., 2].min(axis=(-1, -2)))
     down = -approach[:, 2]
     lift = np.where(down >= STEEP, (clearance - lowest) / np.maximum(down, STEEP), 0.0)
-    lift = np.clip(lift, 0.0, MAX_LIFT)
+    # A negative lift is a move down: only for grasps ending within ``drop`` of the table.
+    lift = np.where(lift < -drop, 0.0, np.clip(lift, -drop, MAX_LIFT))
     out: np.ndarray = np.asarray(position, np.float64) - approach * lift[:, None]
     return out
 
 
 def select(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
-           width: np.ndarray, top_k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+           width: np.ndarray, top_k: int, drop: float = 0.0
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """The robot's choice among candidates (g, in order of preference): the indices of its
     top_k (feasible ones first, in order), every candidate's centre and opening (centred,
-    then lifted), and how many candidates it skipped before its top grasp."""
+    then lifted, or dropped by at most ``drop``), and how many candidates it skipped before
+    its top grasp."""
     centre, opening = centred(points, position, quaternion, width)
-    centre = lifted(centre, quaternion, opening)
+    centre = lifted(centre, quaternion, opening, drop=drop)
     ok = feasible(points, centre, quaternion, opening)
     chosen = np.concatenate([np.flatnonzero(ok), np.flatnonzero(~ok)])[:top_k]
     skipped = int(np.argmax(ok)) if ok.any() else len(ok)

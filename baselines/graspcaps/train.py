@@ -60,6 +60,12 @@ class TrainConfig:
     #: cloud between its fingers, and one whose gripper would pass under the table (z = 0) or
     #: through the cloud is skipped. 0 turns it off (the best points, as they are).
     candidates: int = 64
+    #: The selection's guarded move down (m): a grasp from above ending at most this far over
+    #: the fingertip height is taken down to it (selection.py); 0 turns it off. Measured
+    #: (benchmarks/selection_drop.py, per-point GraspCaps cpu seed 0, thesis 1.5.0 test): 312
+    #: of 1,386 top grasps moved, cutlery 67 -> 165 of 166 held, one bowl lost; physics
+    #: 79.4 -> 86.4 % (+7.0 points [+5.6, +8.3]), robust 80.3 -> 86.0 %.
+    tip_drop: float = 0.01
     #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
     #: it: batch norm is in eval mode).
     batch_predict: int = 32
@@ -406,7 +412,8 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
         at = world[order] - offset[order, None] * quat_to_matrix(q)[:, :, 0]
         opening = width[order].astype(np.float64)
         if cfg.candidates:
-            chosen, at, opening, skip = select(world, at, q, opening, cfg.top_k)
+            chosen, at, opening, skip = select(world, at, q, opening, cfg.top_k,
+                                               drop=cfg.tip_drop)
             skipped += skip
         else:
             chosen = np.arange(min(cfg.top_k, len(order)))
