@@ -16,10 +16,9 @@ The candidates are the best points by smoothed predicted fitness, in that order.
    at most ``MAX_LIFT``: on a flat object a few millimetres thick, a centre predicted a few
    millimetres too deep is the difference between a pinch and a finger in the table.
    With ``drop`` > 0 (the presets': 1 cm) the move goes the other way too, a guarded move
-   down: a grasp from
-   above whose lowest corner ends at most ``drop`` over ``TIP_HEIGHT`` is moved on along
-   its approach down to it, so a centre predicted a few millimetres too shallow still
-   closes at the table (a knife lies 2-5 mm high; the trial presses only grasps ending
+   down: a grasp from above whose lowest corner ends at most ``drop`` over ``TIP_HEIGHT`` is
+   moved on along its approach down to it, so a centre predicted a few millimetres too
+   shallow still closes at the table (a knife lies 2-5 mm high; the trial presses only grasps ending
    within its ``tip_snap`` onto the table). Grasps ending higher stay where they are.
 3. **Skip what no arm would try**: a gripper box corner under the table at the grasp pose or
    at the pre-grasp (opened ``open_margin`` wider, as the trial opens it), or a cloud point
