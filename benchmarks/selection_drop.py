@@ -7,11 +7,12 @@ not the grasps): without the move (``tip_drop`` 0) and with grasps from above th
 most DROP_MM (default 10) over the fingertip height taken down to it. Only the clouds whose
 top grasp moved are executed, both ways, with the scorer's trials and seeds (keyed by the
 cloud), so the others keep the score JSON's outcomes and the split's success before and after
-is exact. SCORE_JSON must score a file predicted without the move (a preset with ``tip_drop =
-0``): ``rescored_mismatch`` counts the moved clouds whose grasp without the move, executed
-again, does not give its outcome there (0 when it is that file). Prints the moved clouds per
-class and the paired difference over the split (McNemar's exact test on the clouds only one
-held).
+is exact. SCORE_JSON may score a file predicted with either selection (the clouds that did not
+move have the same grasp both ways): ``score_selection`` says which one its moved clouds'
+outcomes match, and ``rescored_mismatch`` counts the moved clouds whose grasp under that
+selection, executed again, does not give the scored outcome (0 when the file is this
+checkpoint's prediction). Prints the moved clouds per class and the paired difference over the
+split (McNemar's exact test on the clouds only one held).
 """
 
 from __future__ import annotations
@@ -65,12 +66,16 @@ def main(checkpoint: str, preset: str, dataset: str, score_json: str, drop_mm: s
         runner.close()
     trials_s = time.perf_counter() - t0
     rows = {int(c["cloud_index"]): c for c in score["per_cloud"]}
-    # Without the move, executed again: the scored outcome (same grasp, same seed).
-    mismatch = sum(before[r]["physics"] != rows[int(r)]["physics"] for r in moved)
+    # The scored file's selection, executed again, gives its outcomes (same grasp, same seed).
+    misses = {key: sum(done[r]["physics"] != rows[int(r)]["physics"] for r in moved)
+              for key, done in (("without", before), ("drop", after))}
+    scored = min(misses, key=lambda key: misses[key]) if moved else "either"
+    mismatch = misses.get(scored, 0)
     ids = sorted(rows)
     a = {k: np.array([(after[r] if r in after else rows[r])[k] for r in ids], dtype=float)
          for k in ("physics", "robust")}
-    b = {k: np.array([rows[r][k] for r in ids], dtype=float) for k in ("physics", "robust")}
+    b = {k: np.array([(before[r] if r in before else rows[r])[k] for r in ids], dtype=float)
+         for k in ("physics", "robust")}
     per_class: dict[str, list[int]] = {}
     for r in moved:
         c = per_class.setdefault(rows[int(r)]["class"], [0, 0, 0])
@@ -88,7 +93,7 @@ def main(checkpoint: str, preset: str, dataset: str, score_json: str, drop_mm: s
           f"[{100 * diff['physics']['ci95'][0]:+.1f}, {100 * diff['physics']['ci95'][1]:+.1f}]), "
           f"robust {b['robust'].mean():.1%} -> {a['robust'].mean():.1%}; McNemar "
           f"{test['only_a']} vs {test['only_b']} (p = {test['p_value']:.2g}); re-executed "
-          f"grasps differing from the score: {mismatch}")
+          f"grasps differing from the score ({scored}): {mismatch}")
     print(json.dumps({"benchmark": "selection_drop", "cores": os.cpu_count(),
                       "workers": int(workers), "model": score["model"],
                       "dataset": score["dataset"], "split": score["split"],
@@ -98,7 +103,7 @@ def main(checkpoint: str, preset: str, dataset: str, score_json: str, drop_mm: s
                       "robust_before": round(b["robust"].mean(), 4),
                       "robust_after": round(a["robust"].mean(), 4),
                       "physics_difference": diff["physics"], "robust_difference": diff["robust"],
-                      "mcnemar": test, "rescored_mismatch": mismatch,
+                      "mcnemar": test, "score_selection": scored, "rescored_mismatch": mismatch,
                       "predict_s": round(predict_s, 1), "trials_s": round(trials_s, 1)}))
 
 
