@@ -9,10 +9,10 @@ top grasp moved are executed, both ways, with the scorer's trials and seeds (key
 cloud), so the others keep the score JSON's outcomes and the split's success before and after
 is exact. SCORE_JSON may score a file predicted with either selection (the clouds that did not
 move have the same grasp both ways): ``score_selection`` says which one its moved clouds'
-outcomes match, and ``rescored_mismatch`` counts the moved clouds whose grasp under that
-selection, executed again, does not give the scored outcome (0 when the file is this
-checkpoint's prediction). Prints the moved clouds per class and the paired difference over the
-split (McNemar's exact test on the clouds only one held).
+outcomes match ("either" when both do), and ``rescored_mismatch`` counts the moved clouds
+whose grasp under that selection, executed again, does not give the scored outcome (0 when the
+file is this checkpoint's prediction). Prints the moved clouds per class and the paired
+difference over the split (McNemar's exact test on the clouds only one held).
 """
 
 from __future__ import annotations
@@ -69,8 +69,10 @@ def main(checkpoint: str, preset: str, dataset: str, score_json: str, drop_mm: s
     # The scored file's selection, executed again, gives its outcomes (same grasp, same seed).
     misses = {key: sum(done[r]["physics"] != rows[int(r)]["physics"] for r in moved)
               for key, done in (("without", before), ("drop", after))}
-    scored = min(misses, key=lambda key: misses[key]) if moved else "either"
-    mismatch = misses.get(scored, 0)
+    # "either" where both selections' outcomes match the score (no moved cloud changed).
+    scored = ("either" if misses["without"] == misses["drop"]
+              else min(misses, key=lambda key: misses[key]))
+    mismatch = misses.get(scored, misses["drop"])
     ids = sorted(rows)
     a = {k: np.array([(after[r] if r in after else rows[r])[k] for r in ids], dtype=float)
          for k in ("physics", "robust")}
