@@ -140,7 +140,7 @@ def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc
     ``forward`` is the callable run on a batch (``net``, or its torch.compile'd form)."""
     use_amp = device.startswith("cuda")
     forward = net if forward is None else forward
-    for epoch in progress(range(epochs), desc=desc):
+    for epoch in progress(range(epochs), desc=f"train {desc}", unit="epoch"):
         sums: dict[str, float] = {}
         n = 0
         for batch in loader:
@@ -337,14 +337,14 @@ def smooth_fitness(points: np.ndarray, fitness: np.ndarray, k: int, sigma: float
 
 @torch.no_grad()
 def _forward_all(net: GraspNet, points: list[np.ndarray], batch: int, device: str,
-                 classify: bool = False) -> dict[str, np.ndarray]:
+                 classify: bool = False, desc: str = "forward") -> dict[str, np.ndarray]:
     """The network's outputs for many clouds, ``batch`` at a time (eval mode: each cloud's
     outputs do not depend on its batch-mates), as float32 arrays stacked over the clouds;
     with ``classify`` the class scores alone (the heads are not run)."""
     keys = ("class_scores",) if classify else ("class_scores", "quaternion", "quality",
                                                "width", "offset")
     parts: dict[str, list[np.ndarray]] = {k: [] for k in keys}
-    for s in range(0, len(points), batch):
+    for s in progress(range(0, len(points), batch), desc=desc, unit="batch"):
         x = torch.as_tensor(np.stack(points[s:s + batch])).to(device)
         with torch.autocast("cuda", dtype=torch.bfloat16, enabled=device.startswith("cuda")):
             o = {"class_scores": net.classify(x)} if classify else net(x)
@@ -367,7 +367,8 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
     net = net.to(device).eval()
     plain = GraspDataset(dataset, split, as_torch=False)
     items = [plain[i] for i in range(len(plain))]
-    outs = _forward_all(net, [it["points"] for it in items], cfg.batch_predict, device)
+    outs = _forward_all(net, [it["points"] for it in items], cfg.batch_predict, device,
+                        desc=f"predict {split}")
     # The votes' classes (clouds, votes); each copy draws its augmentation from its own
     # generator, cloud after cloud.
     ballots = np.zeros((len(items), 0), dtype=np.int64)
@@ -375,7 +376,8 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
         copy = GraspDataset(dataset, split, augment=True, seed=cfg.seed + 100 + v,
                             as_torch=False)
         scores_v = _forward_all(net, [copy[i]["points"] for i in range(len(copy))],
-                                cfg.batch_predict, device, classify=True)["class_scores"]
+                                cfg.batch_predict, device, classify=True,
+                                desc=f"vote {v + 1}/{cfg.votes}")["class_scores"]
         ballots = np.column_stack([ballots, scores_v.argmax(axis=1)])
     arrays, attrs = read(dataset)
     clouds = arrays["clouds"]
@@ -385,7 +387,7 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
     grasps: dict[str, list[Any]] = {k: [] for k in ("cloud_index", "rank", "position",
                                                    "quaternion", "width", "score")}
     correct, fit_err, skipped = 0, [], 0
-    for i, item in enumerate(items):
+    for i, item in enumerate(progress(items, desc="grasp selection", unit="cloud")):
         scores = outs["class_scores"][i]
         pred = (Counter(ballots[i].tolist()).most_common(1)[0][0] if ballots.shape[1]
                 else int(scores.argmax()))
