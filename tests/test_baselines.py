@@ -3,6 +3,8 @@ checkpoints that refuse another dataset."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -291,6 +293,48 @@ def test_the_guarded_move_down_takes_only_shallow_grasps_from_above_to_the_table
     knife = np.random.default_rng(3).uniform([-0.1, -0.005, 0.0], [0.1, 0.005, 0.003], (400, 3))
     centre = select(knife, shallow, down, w, 1, drop=0.01)[1]
     assert centre[0, 2] == pytest.approx(low[0, 2])
+
+
+def test_the_centre_preference_reorders_toward_the_centroid_and_is_off_by_default():
+    from baselines.graspcaps.selection import preference
+    from baselines.graspcaps.train import load_preset
+
+    # A 30 cm handle along x: equal predicted fitness everywhere, but the labels' factor 1
+    # (radius capped at 0.10 m) falls to 0 from 10 cm out.
+    pts = np.column_stack([np.linspace(-0.15, 0.15, 31), np.zeros(31), np.full(31, 0.02)])
+    fit = np.full(31, 0.8)
+    assert preference(pts, fit) is fit
+    pref = preference(pts, fit, 1.0)
+    assert np.argmax(pref) == 15 and pref[15] == pytest.approx(0.8)
+    assert (pref[np.abs(pts[:, 0]) >= 0.10] < 1e-12).all()
+    # A point a little better at the handle's end loses to the centre; squared, more so.
+    fit[0] = 0.9
+    assert np.argmax(preference(pts, fit, 1.0)) == 15
+    assert preference(pts, fit, 2.0)[10] < preference(pts, fit, 1.0)[10]
+    assert all(load_preset(n).centre_weight == 0 for n in ("tiny", "cpu-small", "cpu", "thesis"))
+
+
+def test_select_replaces_only_selection_settings_with_one_line_errors(trained, tiny_dataset,
+                                                                      tmp_path):
+    from click.testing import CliRunner
+
+    from grasp_bench.cli import main
+
+    ckpt = trained["graspcaps-pointwise"]["checkpoint"]
+    base = ["baseline", "graspcaps-pointwise", "--dataset", str(tiny_dataset[0]), "--checkpoint",
+            ckpt, "--out", str(tmp_path), "--split", "train"]
+    for bad, says in ((["--select", "lr=0.1"], "not a selection setting"),
+                      (["--select", "centre_weight=much"], "expected float >= 0"),
+                      (["--select", "top_k=0"], "expected int >= 1"),
+                      (["--select", "tip_drop"], "expected KEY=VALUE")):
+        r = CliRunner().invoke(main, [*base, *bad])
+        assert r.exit_code == 2 and says in r.output and len(r.output.strip().splitlines()) == 1
+    assert not list(tmp_path.iterdir())
+    r = CliRunner().invoke(main, [*base, "--select", "tip_drop=0", "--select", "centre_weight=1"])
+    assert r.exit_code == 0, r.output
+    report = json.loads(r.output)
+    assert report["selection"] == {"candidates": 64, "top_k": 5, "tip_drop": 0.0,
+                                   "centre_weight": 1.0}
 
 
 @pytest.mark.parametrize("model", ["graspcaps", "graspcaps-pointwise"])

@@ -1,7 +1,11 @@
 """Grasp selection a robot would make from a network's per-point grasps and the cloud it saw
 (world frame, the table at z = 0), before anything is executed.
 
-The candidates are the best points by smoothed predicted fitness, in that order. For each:
+The candidates are the best points by smoothed predicted fitness, in that order; with
+``centre_weight`` w > 0 (``preference``) by that fitness times the labels' factor 1 to the
+power w, the factor computed from the cloud itself (1 - d / r, d the point's distance from
+the cloud's centroid, r the cloud's radius capped at 0.10 m): a robot's prior for the centre
+of mass, which the network's fitness head learns only as one term of five. For each:
 
 1. **Centre on what it sees and open wide enough.** The cloud points the pads would close
    on (those between the finger boxes' x and z extents) span some distance across the
@@ -34,7 +38,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from grasp_bench.labelling.fitness import FitnessConfig
+from grasp_bench.labelling.fitness import FitnessConfig, centre_factor
 from grasp_bench.labelling.starts import WIDTH_MARGIN
 from grasp_bench.world.gripper import GripperConfig, box_corners, gripper_boxes, world_boxes
 from grasp_bench.world.trial import GraspTrialConfig
@@ -143,6 +147,17 @@ def lifted(position: np.ndarray, quaternion: np.ndarray, width: np.ndarray,
     lift = np.where(lift < -drop, 0.0, np.clip(lift, -drop, MAX_LIFT))
     out: np.ndarray = np.asarray(position, np.float64) - approach * lift[:, None]
     return out
+
+
+def preference(points: np.ndarray, fitness: np.ndarray, centre_weight: float = 0.0
+               ) -> np.ndarray:
+    """The order of preference of a cloud's points (n, 3), world frame: their smoothed
+    predicted ``fitness`` (n,), times the labels' factor 1 (``centre_factor``, the radius
+    capped as the labeller caps it) to the power ``centre_weight``; 0 leaves it unchanged."""
+    if centre_weight <= 0:
+        return fitness
+    near = centre_factor(points, np.arange(len(fitness)), FitnessConfig().centre_radius_cap)
+    return fitness * near ** centre_weight
 
 
 def select(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,

@@ -36,7 +36,7 @@ from grasp_bench.transforms import quat_to_matrix
 
 from .loss import total_loss
 from .model import GraspNet, NetConfig
-from .selection import select
+from .selection import preference, select
 
 PRESETS = Path(__file__).parent / "presets"
 
@@ -66,6 +66,13 @@ class TrainConfig:
     #: of 1,386 top grasps moved, cutlery 67 -> 165 of 166 held, one bowl lost; physics
     #: 79.4 -> 86.4 % (+7.0 points [+5.6, +8.3]), robust 80.3 -> 86.0 %.
     tip_drop: float = 0.01
+    #: The selection's preference for grasps near the cloud's centre (selection.preference:
+    #: fitness times the labels' factor 1 to this power); 0, every preset's, leaves the order
+    #: to the predicted fitness. Measured at 1 (thesis 1.5.0 test, checkpoints of seed 0
+    #: predicted again, ``grasp-bench baseline ... --select centre_weight=1``): per-point
+    #: GraspCaps physics 86.4 -> 90.6 % (+4.3 points [+2.8, +5.7], McNemar 81 vs 22), hardware
+    #: 79.8 -> 100 %, bowls 58.3 -> 54.2 %. Off by default until every entry is predicted so.
+    centre_weight: float = 0.0
     #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
     #: it: batch norm is in eval mode).
     batch_predict: int = 32
@@ -396,7 +403,10 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
         quality = outs["quality"][i]
         if item["annealed"].any():
             fit_err.extend(np.abs(quality[item["annealed"]] - item["fitness"][item["annealed"]]))
-        smooth = smooth_fitness(item["points"], quality, cfg.smooth_k, cfg.smooth_sigma)
+        centre, scale = clouds["centre"][r].astype(np.float64), float(clouds["scale"][r])
+        world = item["points"].astype(np.float64) * scale + centre
+        smooth = preference(world, smooth_fitness(item["points"], quality, cfg.smooth_k,
+                                                  cfg.smooth_sigma), cfg.centre_weight)
         quat = outs["quaternion"][i]
         offset = outs["offset"][i].astype(np.float64)
         # The head is unbounded above (softplus); the gripper is not: clip to its stroke.
@@ -405,8 +415,6 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
                      ("point_quaternion", quat), ("point_width", width),
                      ("point_fitness", quality)):
             rows[k].append(v)
-        centre, scale = clouds["centre"][r].astype(np.float64), float(clouds["scale"][r])
-        world = item["points"].astype(np.float64) * scale + centre
         order = np.argsort(-smooth, kind="stable")[: max(cfg.candidates, cfg.top_k)]
         q = quat[order].astype(np.float64)
         q = q * np.where(q[:, :1] >= 0, 1.0, -1.0)
@@ -441,17 +449,44 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
                   "skipped_per_cloud": round(skipped / n, 2)}
 
 
+#: The preset fields ``run``'s ``selection`` may replace: prediction only, never training.
+SELECTION_FIELDS = ("candidates", "top_k", "tip_drop", "centre_weight")
+
+
+def with_selection(cfg: TrainConfig, selection: dict[str, str]) -> TrainConfig:
+    """``cfg`` with the selection fields named in ``selection`` (text values, as typed on
+    the command line) replaced; a ConfigError for another field or a value of the wrong
+    type or below its least (top_k 1, the others 0)."""
+    changes: dict[str, Any] = {}
+    for key, text in selection.items():
+        if key not in SELECTION_FIELDS:
+            raise ConfigError(f"--select {key}: not a selection setting; valid: "
+                              f"{', '.join(SELECTION_FIELDS)} (training settings are the preset's)")
+        kind = type(getattr(cfg, key))
+        try:
+            value = kind(text)
+        except ValueError:
+            value = None
+        least = 1 if key == "top_k" else 0
+        if value is None or not value >= least:
+            raise ConfigError(f"--select {key}={text}: expected {kind.__name__} >= {least} "
+                              f"(the preset's is {getattr(cfg, key)})")
+        changes[key] = value
+    return dataclasses.replace(cfg, **changes)
+
+
 def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: str = "cpu",
         checkpoint: str | Path | None = None, force: bool = False, split: str = "test",
-        seed: int | None = None) -> dict[str, Any]:
+        seed: int | None = None, selection: dict[str, str] | None = None) -> dict[str, Any]:
     """Train (or load ``checkpoint``), predict ``split`` and report; what `grasp-bench
     baseline` calls. ``seed`` replaces the preset's training seed (leaderboard entries are
-    means over several); it names the checkpoint and predictions files."""
+    means over several); it names the checkpoint and predictions files. ``selection``
+    replaces the preset's grasp selection settings (``SELECTION_FIELDS``) for the prediction."""
     if model not in MODELS:
         raise ConfigError(f"unknown model {model!r}; valid: {', '.join(MODELS)}")
     if device.startswith("cuda") and not torch.cuda.is_available():
         raise GraspBenchError("--device cuda asked for, but torch sees no CUDA device")
-    cfg = load_preset(preset)
+    cfg = with_selection(load_preset(preset), selection or {})
     if seed is not None:
         cfg = dataclasses.replace(cfg, seed=seed)
     out = Path(out)
@@ -478,6 +513,7 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
     scores["predict_s"] = round(time.perf_counter() - t0, 1)
     parameters = sum(p.numel() for p in net.parameters())
     return {"model": model, "preset": preset, "seed": cfg.seed, "parameters": parameters,
+            "selection": {k: getattr(cfg, k) for k in SELECTION_FIELDS},
             "predictions": str(path), **record, **scores}
 
 

@@ -218,14 +218,25 @@ def _baselines() -> dict[str, Any]:
               show_default=True, help="The split to predict.")
 @click.option("--seed", type=click.IntRange(min=0), default=None,
               help="Training seed (default: the preset's); names the output files.")
+@click.option("--select", "select", multiple=True, metavar="KEY=VALUE",
+              help="Replace a grasp selection setting of the preset for the prediction "
+                   "(candidates, top_k, tip_drop, centre_weight; repeatable), e.g. "
+                   "--select tip_drop=0 --select centre_weight=1.")
 def baseline_cmd(name: str, preset: str, dataset: Path, out: Path, device: str,
-                 checkpoint: Path | None, force: bool, split: str, seed: int | None) -> None:
+                 checkpoint: Path | None, force: bool, split: str, seed: int | None,
+                 select: tuple[str, ...]) -> None:
     """Train (or load) baseline NAME, predict a split, and report its accuracies. Baselines
     are found through the entry-point group grasp_bench.baselines."""
     found = _baselines()
     if name not in found:
         raise GraspBenchError(f"unknown baseline {name!r}; installed: "
                               f"{', '.join(sorted(found)) or '(none)'}")
+    pairs = [item.partition("=") for item in select]
+    bad = [item for item, (k, eq, v) in zip(select, pairs, strict=True) if not (k and eq and v)]
+    if bad:
+        raise GraspBenchError(f"--select {bad[0]!r}: expected KEY=VALUE, e.g. centre_weight=1")
+    extra = {"selection": {k: v for k, _, v in pairs}} if select else {}
     result = found[name].load()(preset=preset, dataset=dataset, out=out, device=device,
-                                checkpoint=checkpoint, force=force, split=split, seed=seed)
+                                checkpoint=checkpoint, force=force, split=split, seed=seed,
+                                **extra)
     _emit_json(result)
