@@ -16,9 +16,9 @@ import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
 import numpy as np
 import open3d as o3d
 
+from grasp_bench.objects.catalogue import Catalogue
 from grasp_bench.sensing.capture import capture, capture_seed, load_capture_config
 from grasp_bench.sensing.scene import posed_mesh
-from grasp_bench.world.catalogue import Catalogue
 
 
 def main(seeds: int = 3, config: str = "default") -> None:

@@ -9,8 +9,8 @@ import os
 import statistics
 import sys
 
+from grasp_bench.objects.catalogue import Catalogue
 from grasp_bench.sensing.capture import capture, capture_seed, load_capture_config
-from grasp_bench.world.catalogue import Catalogue
 
 
 def main(n: int = 60) -> None:

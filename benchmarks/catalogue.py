@@ -14,8 +14,13 @@ import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
 # isort: split
 import numpy as np
 
-from grasp_bench.world.catalogue import DEFAULT_CATALOGUE, Catalogue, build_catalogue, load_recipe
-from grasp_bench.world.physics import drop_test
+from grasp_bench.objects.catalogue import (
+    DEFAULT_CATALOGUE,
+    Catalogue,
+    build_catalogue,
+    load_recipe,
+)
+from grasp_bench.simulation.physics import drop_test
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ import tempfile
 from grasp_bench.data.generate import generate
 from grasp_bench.data.recipe import load_generate_config
 from grasp_bench.data.runner import Runner
-from grasp_bench.world.catalogue import Catalogue
+from grasp_bench.objects.catalogue import Catalogue
 
 
 def main(preset: str = "thesis", workers: tuple[int, ...] = (2,), keep: str | None = None

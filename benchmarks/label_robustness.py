@@ -1,6 +1,6 @@
 """Usage: label_robustness.py DATASET [PER_CLASS] [--error MM,DEG]. How robust the kept labels
 are: up to PER_CLASS (default 60) kept grasps of each class, drawn with a seeded Generator,
-each executed 5 times (world/robust.py: at its pose and under 4 seeded execution errors of up
+each executed 5 times (simulation/robust.py: at its pose and under 4 seeded execution errors of up
 to MM mm per axis and DEG degrees about a random axis; default 1,1). Per class: the mean
 fraction of executions held (a bootstrap 95 % interval over the grasps, whose executions
 share a pose) and the share of grasps held in all 5. The target of the labels
@@ -28,8 +28,8 @@ import numpy as np
 from grasp_bench.classes import CLASSES
 from grasp_bench.data.h5io import read
 from grasp_bench.labelling.labels import roc_auc
-from grasp_bench.world.catalogue import Catalogue
-from grasp_bench.world.robust import RobustConfig, robust_trial
+from grasp_bench.objects.catalogue import Catalogue
+from grasp_bench.simulation.robust import RobustConfig, robust_trial
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from trial_stability import grasp_args

@@ -16,10 +16,10 @@ import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
 import numpy as np
 
 from grasp_bench.labelling.annealing import AnnealConfig, label_cloud
+from grasp_bench.objects.catalogue import Catalogue
 from grasp_bench.sensing.capture import capture, capture_seed, load_capture_config
 from grasp_bench.sensing.scene import posed_mesh
-from grasp_bench.world.catalogue import Catalogue
-from grasp_bench.world.trial import grasp_trial
+from grasp_bench.simulation.trial import grasp_trial
 
 
 def main(clouds: int = 12, trials: int = 4) -> None:

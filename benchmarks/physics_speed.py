@@ -29,9 +29,9 @@ import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
 import numpy as np
 
 from grasp_bench.classes import CLASSES
-from grasp_bench.world.catalogue import Catalogue
-from grasp_bench.world.feasibility import trial_feasibility
-from grasp_bench.world.trial import REFERENCE_TRIAL, GraspTrialConfig, grasp_trial
+from grasp_bench.objects.catalogue import Catalogue
+from grasp_bench.simulation.feasibility import trial_feasibility
+from grasp_bench.simulation.trial import REFERENCE_TRIAL, GraspTrialConfig, grasp_trial
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from trial_stability import grasp_args, sample_grasps
@@ -100,7 +100,7 @@ def run(catalogue: Catalogue, sample: list[Grasp], cfg: GraspTrialConfig) -> dic
 def main(dataset: str | None = None, n: int = 200, reference: bool = False) -> None:
     cat = Catalogue.load()
     sample = dataset_sample(dataset, cat, n) if dataset else captured_sample(cat, n)
-    from grasp_bench.world import feasibility as physics
+    from grasp_bench.simulation import feasibility as physics
 
     physics._MODELS.clear()  # time the per-process cache a long run fills once
     t0 = time.perf_counter()

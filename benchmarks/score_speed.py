@@ -14,9 +14,9 @@ import sys
 import time
 from pathlib import Path
 
+from grasp_bench.objects.catalogue import Catalogue
 from grasp_bench.scoring.evaluate import Evaluator
 from grasp_bench.scoring.references import oracle_predictions
-from grasp_bench.world.catalogue import Catalogue
 
 
 def main(dataset: str, predictions: str, split: str = "test") -> None:

@@ -10,7 +10,7 @@ and a diagnostic line for each disagreement (class, object, fitness, width, each
 why a trial did not simulate it, and whether it is a fingertip-on-table grasp: the gripper's
 lowest point less than 3 mm above the table at the grasp pose). The last line is JSON.
 
-``--trial`` names the function to compare with (default grasp_bench.world.trial:grasp_trial),
+``--trial`` names the function to compare with (default grasp_bench.simulation.trial:grasp_trial),
 called as f(catalogue, name, object_pose, position, quaternion, width); it may return an
 object with ``success`` (and ``lift``, ``infeasible``) attributes, or a (success, info dict)
 pair. ``--disagreements`` writes every disagreement, with all diagnostics, to a JSON file
@@ -48,8 +48,8 @@ from independent_trial import (
 
 from grasp_bench.data.h5io import read
 from grasp_bench.errors import ConfigError
-from grasp_bench.world.catalogue import Catalogue
-from grasp_bench.world.gripper import GripperConfig
+from grasp_bench.objects.catalogue import Catalogue
+from grasp_bench.simulation.gripper import GripperConfig
 
 #: Fitness strata within a class and their shares: at or above the labeller's threshold, in
 #: [0.1, threshold), below 0.1.
@@ -131,7 +131,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset")
     ap.add_argument("n", nargs="?", type=int, default=208)
-    ap.add_argument("--trial", default="grasp_bench.world.trial:grasp_trial")
+    ap.add_argument("--trial", default="grasp_bench.simulation.trial:grasp_trial")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--disagreements", type=Path, default=None)
     ap.add_argument("--settings", default="{}", help="TrialSettings overrides as JSON")

@@ -19,11 +19,11 @@ import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
 # isort: split
 import numpy as np
 
+from grasp_bench.objects.catalogue import Catalogue
+from grasp_bench.simulation.gripper import LEFT, RIGHT, GripperConfig, box_corners, gripper_boxes
+from grasp_bench.simulation.physics import drop_object
+from grasp_bench.simulation.trial import GraspTrialConfig, grasp_trial
 from grasp_bench.transforms import matrix_to_quat, quat_to_matrix
-from grasp_bench.world.catalogue import Catalogue
-from grasp_bench.world.gripper import LEFT, RIGHT, GripperConfig, box_corners, gripper_boxes
-from grasp_bench.world.physics import drop_object
-from grasp_bench.world.trial import GraspTrialConfig, grasp_trial
 
 
 def lying(cat: Catalogue, name: str) -> np.ndarray:
@@ -112,7 +112,7 @@ def main(out_dir: str = "docs") -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from grasp_bench.world.render import save_figure
+    from grasp_bench.images import save_figure
 
     cat = Catalogue.load()
     g = GripperConfig()

@@ -27,10 +27,10 @@ import numpy as np
 
 from grasp_bench.classes import CLASSES
 from grasp_bench.data.h5io import read
+from grasp_bench.objects.catalogue import Catalogue
+from grasp_bench.simulation.feasibility import trial_feasibility
+from grasp_bench.simulation.trial import REFERENCE_TRIAL, GraspTrialConfig, grasp_trial
 from grasp_bench.transforms import canonical, quat_multiply
-from grasp_bench.world.catalogue import Catalogue
-from grasp_bench.world.feasibility import trial_feasibility
-from grasp_bench.world.trial import REFERENCE_TRIAL, GraspTrialConfig, grasp_trial
 
 #: The pose change (m, degrees) an outcome must survive.
 POSITION_STEP = 1e-4

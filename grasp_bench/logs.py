@@ -17,7 +17,7 @@ LOGGER_NAME = "grasp_bench"
 
 
 def get_logger(name: str) -> logging.Logger:
-    """The logger for module ``name`` (e.g. ``grasp_bench.world.catalogue``)."""
+    """The logger for module ``name`` (e.g. ``grasp_bench.objects.catalogue``)."""
     return logging.getLogger(name)
 
 

@@ -15,7 +15,7 @@ os.environ.setdefault("GRASP_BENCH_NO_PROGRESS", "1")
 
 @pytest.fixture(scope="session")
 def catalogue():
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
     return Catalogue.load()
 

@@ -1,7 +1,7 @@
 """An independent second grasp trial, for the tests only: a referee for the referee.
 
-``grasp_bench.world.trial.grasp_trial`` decides which grasps "hold". This module decides the same
-question with a trial built another way, so that the two can be cross-checked
+``grasp_bench.simulation.trial.grasp_trial`` decides which grasps "hold". This module decides
+the same question with a trial built another way, so that the two can be cross-checked
 (``tests/test_independent_trial.py``, ``benchmarks/trial_agreement.py``). It shares nothing
 with the project's trial but the catalogue (mass, friction, the true mesh and its
 convex-decomposition OBJ) and the gripper's dimensions (``GripperConfig`` values); the bodies,
@@ -69,8 +69,8 @@ from typing import Any
 
 import numpy as np
 
-from grasp_bench.world.gripper import GripperConfig
-from grasp_bench.world.physics import pybullet_module
+from grasp_bench.simulation.gripper import GripperConfig
+from grasp_bench.simulation.physics import pybullet_module
 
 #: Finger names in the order of their joints.
 FINGERS = ("left", "right")
@@ -383,7 +383,7 @@ def independent_trial(catalogue: Any, name: str, object_pose: np.ndarray,
 
     Parameters
     ----------
-    catalogue : grasp_bench.world.catalogue.Catalogue
+    catalogue : grasp_bench.objects.catalogue.Catalogue
     name : str
         Catalogue object.
     object_pose : ndarray (4, 4)

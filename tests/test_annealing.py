@@ -18,8 +18,8 @@ from grasp_bench.labelling.annealing import (
 )
 from grasp_bench.sensing.capture import capture, capture_seed, load_capture_config
 from grasp_bench.sensing.scene import posed_mesh
-from grasp_bench.world.collision import collide_reference
-from grasp_bench.world.gripper import world_boxes
+from grasp_bench.simulation.collision import collide_reference
+from grasp_bench.simulation.gripper import world_boxes
 
 SMALL = AnnealConfig(n_grasps=24, iterations=20)
 
@@ -110,7 +110,7 @@ def test_a_fork_lying_flat_gets_fingertip_grasps_that_hold(catalogue):
     """A fork is 3 mm high: its grasps reach down with the fingertips on the table, drawn
     back along the approach from the point they are annealed on, and the best one lifts it."""
     from grasp_bench.labelling.fitness import on_table
-    from grasp_bench.world.trial import grasp_trial
+    from grasp_bench.simulation.trial import grasp_trial
 
     cap = capture(catalogue, "fork_02", load_capture_config(), capture_seed(2023, "fork_02", 0))
     p = cap.processed

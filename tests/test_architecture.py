@@ -16,7 +16,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "grasp_bench"
 
 #: The stages in pipeline order; a module may import its own stage and the ones before it.
 #: The foundations (modules at the package root) come first, the command line last.
-STAGES = ("", "world", "sensing", "labelling", "data", "publishing", "scoring", "cli")
+STAGES = ("", "objects", "simulation", "pictures", "sensing", "labelling", "data", "publishing",
+          "scoring", "cli")
 
 #: Modules that must never import torch (the scorer, the schema and file I/O).
 NO_TORCH = ("grasp_bench.scoring", "grasp_bench.data.schema", "grasp_bench.data.h5io")
@@ -148,17 +149,26 @@ def test_no_module_is_much_over_600_lines():
     assert not long, long
 
 
-def test_the_readme_layout_table_matches_the_tree():
-    readme = (PACKAGE.parent / "README.md").read_text()
-    section = readme[readme.index("## Layout"):]
+def test_the_architecture_page_lists_every_module():
+    """docs/ARCHITECTURE.md's stage table names every module of the package, and nothing
+    that is not there."""
+    page = (PACKAGE.parent / "docs" / "ARCHITECTURE.md").read_text()
+    section = page[page.index("## The stages"):]
     section = section[:section.index("\n## ", 4)]
-    listed = set(re.findall(r"^\| `([^`]+)`", section, re.M))
-    for path in listed:
-        assert (PACKAGE.parent / path.rstrip("/")).exists(), f"README lists {path}: not in tree"
-    # Every module of the package is in the table, itself or through its folder.
-    for _, path in MODULES:
-        rel = path.relative_to(PACKAGE.parent).as_posix()
-        if path.name == "__init__.py" or path.name == "__main__.py":
+    listed: dict[str, set[str]] = {}
+    for row in re.findall(r"^\| (.+?) \| (.+?) \|", section, re.M):
+        folder = re.search(r"`([a-z_]+)/`", row[0])
+        stage = "" if row[0].startswith("foundations") else folder.group(1) if folder else None
+        if stage is not None:
+            listed[stage] = set(re.findall(r"`([a-z_0-9]+)/?`", row[1]))
+    actual: dict[str, set[str]] = {}
+    for module, path in MODULES:
+        parts = module.split(".")[1:]
+        if not parts or parts[-1] in ("__main__",) or path.name == "__init__.py":
             continue
-        folders = {str(p.as_posix()) + "/" for p in Path(rel).parents}
-        assert rel in listed or folders & listed, f"{rel} is missing from the README layout"
+        stage = parts[0] if len(parts) > 1 else ""
+        actual.setdefault(stage, set()).add(parts[-1])
+    actual[""].add("presets")
+    assert listed == actual, {k: (listed.get(k, set()) ^ actual.get(k, set()))
+                              for k in set(listed) | set(actual)
+                              if listed.get(k) != actual.get(k)}

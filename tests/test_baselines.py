@@ -180,7 +180,7 @@ def test_predicted_grasps_are_placed_by_the_predicted_offset(trained, tiny_datas
 
 def test_the_robot_skips_grasps_under_the_table_or_inside_the_cloud():
     from baselines.graspcaps.selection import feasible
-    from grasp_bench.world.gripper import GripperConfig
+    from grasp_bench.simulation.gripper import GripperConfig
 
     g = GripperConfig()
     # A 4 cm cube of points on the table, and grasps straight down (x = -z, closing along y).
@@ -202,8 +202,8 @@ def test_the_robot_skips_grasps_under_the_table_or_inside_the_cloud():
 def test_the_robot_opens_for_what_it_sees_and_keeps_its_approach_clear():
     from baselines.graspcaps.selection import centred, feasible, select
     from grasp_bench.labelling.starts import WIDTH_MARGIN
+    from grasp_bench.simulation.gripper import GripperConfig
     from grasp_bench.transforms import matrix_to_quat
-    from grasp_bench.world.gripper import GripperConfig
 
     g = GripperConfig()
     rng = np.random.default_rng(1)
@@ -251,8 +251,8 @@ def test_the_robot_opens_for_what_it_sees_and_keeps_its_approach_clear():
 
 def test_the_robot_lifts_a_grasp_whose_fingertips_would_end_in_the_table():
     from baselines.graspcaps.selection import MAX_LIFT, TIP_HEIGHT, feasible, lifted, select
+    from grasp_bench.simulation.gripper import GripperConfig
     from grasp_bench.transforms import matrix_to_quat
-    from grasp_bench.world.gripper import GripperConfig
 
     g = GripperConfig()
     rng = np.random.default_rng(2)
@@ -276,8 +276,8 @@ def test_the_robot_lifts_a_grasp_whose_fingertips_would_end_in_the_table():
 
 def test_the_guarded_move_down_takes_only_shallow_grasps_from_above_to_the_table():
     from baselines.graspcaps.selection import TIP_HEIGHT, lifted, select
+    from grasp_bench.simulation.gripper import GripperConfig
     from grasp_bench.transforms import matrix_to_quat
-    from grasp_bench.world.gripper import GripperConfig
 
     g = GripperConfig()
     down = matrix_to_quat(np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]))[None]

@@ -10,8 +10,8 @@ import trimesh
 
 from grasp_bench.classes import CLASSES
 from grasp_bench.errors import ConfigError
-from grasp_bench.world import meshes
-from grasp_bench.world.catalogue import (
+from grasp_bench.objects import meshes
+from grasp_bench.objects.catalogue import (
     DEFAULT_CATALOGUE,
     build_catalogue,
     compare_manifests,
@@ -19,7 +19,7 @@ from grasp_bench.world.catalogue import (
     object_seed,
     plan,
 )
-from grasp_bench.world.physics import drop_test
+from grasp_bench.simulation.physics import drop_test
 
 NOVEL = {"novel_bottle", "clock", "mouse", "beer_mug", "tea_box", "tissue_box", "novel_hammer"}
 

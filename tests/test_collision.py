@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from grasp_bench.simulation.collision import CollisionScene, collide_reference
 from grasp_bench.transforms import quat_to_matrix, random_quaternion
-from grasp_bench.world.collision import CollisionScene, collide_reference
 
 
 def test_fast_collision_agrees_with_reference():

@@ -292,8 +292,8 @@ def test_each_reference_is_one_command(tiny_dataset, tmp_path, name):
 
 def test_the_heuristic_grasps_from_above_clear_of_the_table(tiny_dataset):
     from grasp_bench.labelling.starts import TIP_CLEARANCE, top_down
+    from grasp_bench.simulation.gripper import GripperConfig, box_corners, world_boxes
     from grasp_bench.transforms import quat_to_matrix
-    from grasp_bench.world.gripper import GripperConfig, box_corners, world_boxes
 
     path, _ = tiny_dataset
     arrays, _ = read(path)

@@ -12,8 +12,8 @@ from grasp_bench.labelling.fitness import (
     factors_reference,
     on_table,
 )
+from grasp_bench.simulation.gripper import GripperConfig
 from grasp_bench.transforms import random_quaternion
-from grasp_bench.world.gripper import GripperConfig
 
 G = GripperConfig()
 F = FitnessConfig()

@@ -5,8 +5,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from grasp_bench.transforms import quat_to_matrix, random_quaternion
-from grasp_bench.world.gripper import (
+from grasp_bench.simulation.gripper import (
     LEFT,
     PALM,
     RIGHT,
@@ -16,6 +15,7 @@ from grasp_bench.world.gripper import (
     world_boxes,
     wrist_pose,
 )
+from grasp_bench.transforms import quat_to_matrix, random_quaternion
 
 G = GripperConfig()
 

@@ -122,7 +122,7 @@ def test_a_dataset_carries_the_catalogue_files_of_its_objects(tiny_dataset):
     import json
 
     from grasp_bench.data.h5io import read_files
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
     arrays, attrs = read(tiny_dataset[0])
     files = read_files(tiny_dataset[0])

@@ -11,9 +11,9 @@ from click.testing import CliRunner
 
 from grasp_bench.cli import main
 from grasp_bench.errors import BadMeshError, ConfigError
-from grasp_bench.world import meshes
-from grasp_bench.world.catalogue import Catalogue
-from grasp_bench.world.importing import import_meshes, read_import_manifest
+from grasp_bench.objects import meshes
+from grasp_bench.objects.catalogue import Catalogue
+from grasp_bench.objects.importing import import_meshes, read_import_manifest
 
 
 @pytest.fixture()
@@ -193,7 +193,7 @@ def test_a_y_up_bottle_stands_when_its_up_axis_is_given(tmp_path):
 def test_a_hollow_object_has_its_mass_in_its_walls(tmp_path):
     """``shell``: a sphere scanned as one surface, hollowed to 3 mm walls, has a hollow
     sphere's inertia (2/5 m (R^5 - r^5) / (R^3 - r^3)), its mass the manifest's."""
-    from grasp_bench.world.physics import mass_properties, mesh_inertia
+    from grasp_bench.objects.mass import mass_properties, mesh_inertia
 
     big, t = 0.04, 0.003
     ball = trimesh.creation.icosphere(subdivisions=4, radius=big)

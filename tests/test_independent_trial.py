@@ -1,6 +1,6 @@
 """The independent grasp trial (tests/independent_trial.py): it holds good grasps, drops empty
 ones, refuses unreachable ones, models the same gripper as gripper.py, and (slow) agrees with
-grasp_bench.world.trial.grasp_trial on grasps drawn from the catalogue."""
+grasp_bench.simulation.trial.grasp_trial on grasps drawn from the catalogue."""
 
 from __future__ import annotations
 
@@ -27,8 +27,8 @@ from independent_trial import (
     quat_wxyz_to_matrix,
 )
 
+from grasp_bench.simulation.gripper import GripperConfig
 from grasp_bench.transforms import matrix_to_quat, quat_to_matrix, random_quaternion
-from grasp_bench.world.gripper import GripperConfig
 
 #: The catalogue meshes rest in a stable pose on z = 0, centre of mass over the origin.
 REST = np.eye(4)
@@ -63,10 +63,10 @@ def test_quaternion_helpers_match_the_project_convention():
 
 def test_layout_is_the_gripper_of_gripper_py():
     # The same Robotiq 2F-140 as the labeller's boxes, built here from the numbers alone.
-    from grasp_bench.world.gripper import LEFT as G_LEFT
-    from grasp_bench.world.gripper import PALM as G_PALM
-    from grasp_bench.world.gripper import RIGHT as G_RIGHT
-    from grasp_bench.world.gripper import gripper_boxes
+    from grasp_bench.simulation.gripper import LEFT as G_LEFT
+    from grasp_bench.simulation.gripper import PALM as G_PALM
+    from grasp_bench.simulation.gripper import RIGHT as G_RIGHT
+    from grasp_bench.simulation.gripper import gripper_boxes
 
     g = GripperConfig()
     width = 0.06
@@ -103,7 +103,7 @@ def test_lift_joint_is_world_z_for_any_orientation():
 def test_bodies_have_the_intended_dynamics(catalogue, can):
     # pybullet reads a numpy scalar's repr as no number and drops a link's friction when
     # the same call sets other properties: check what the simulator actually holds.
-    from grasp_bench.world.physics import pybullet_module
+    from grasp_bench.simulation.physics import pybullet_module
 
     p = pybullet_module()
     s = TrialSettings()
@@ -274,7 +274,7 @@ def sample_grasps(catalogue, rng: np.random.Generator, per_object: int = 3):
 
 @pytest.mark.slow
 def test_agrees_with_grasp_trial(catalogue):
-    from grasp_bench.world.trial import grasp_trial
+    from grasp_bench.simulation.trial import grasp_trial
 
     grasps = sample_grasps(catalogue, np.random.default_rng(12))
     assert len(grasps) >= 20

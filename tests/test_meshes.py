@@ -8,7 +8,7 @@ import trimesh
 
 from grasp_bench.errors import BadMeshError
 from grasp_bench.files import write_atomic
-from grasp_bench.world import meshes
+from grasp_bench.objects import meshes
 
 
 def test_canonicalise_puts_com_on_axis_and_base_on_table():

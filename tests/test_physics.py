@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 import trimesh
 
+from grasp_bench.objects import meshes
+from grasp_bench.objects.importing import import_meshes
+from grasp_bench.objects.mass import mesh_inertia
+from grasp_bench.simulation.physics import Simulator, drop_test
+from grasp_bench.simulation.trial import GraspTrialConfig
 from grasp_bench.transforms import quat_to_matrix, random_quaternion
-from grasp_bench.world import meshes
-from grasp_bench.world.importing import import_meshes
-from grasp_bench.world.physics import Simulator, drop_test, mesh_inertia
-from grasp_bench.world.trial import GraspTrialConfig
 
 
 @pytest.fixture(scope="module")
@@ -94,7 +95,7 @@ def _top_down(v, shift=0.0):
 
 
 def test_grasp_trial_holds_a_good_grasp_and_drops_an_empty_one(catalogue, can_on_table):
-    from grasp_bench.world.trial import grasp_trial
+    from grasp_bench.simulation.trial import grasp_trial
 
     pose, v = can_on_table
     centre, q, width = _top_down(v)
@@ -116,7 +117,7 @@ def test_grasp_trial_holds_a_good_grasp_and_drops_an_empty_one(catalogue, can_on
 
 def _lying(catalogue, name):
     """The rest pose of ``name`` dropped flat (object frame upright) at the origin."""
-    from grasp_bench.world.physics import drop_object
+    from grasp_bench.simulation.physics import drop_object
 
     return drop_object(catalogue, name, np.zeros(2), np.array([1.0, 0, 0, 0]), height=0.002,
                        duration=1.0, stop_at_rest=True).final_pose
@@ -133,7 +134,7 @@ def _fingertip_grasp(catalogue, name, pose, frac, clearance=0.00075):
     """A top-down grasp across a lying object's long axis at fraction ``frac`` of its length,
     the fingertips ``clearance`` above the table, opened 5 mm wider than the slab of the
     object between the pads (so the approach is free)."""
-    from grasp_bench.world.gripper import GripperConfig
+    from grasp_bench.simulation.gripper import GripperConfig
 
     g = GripperConfig()
     mesh = catalogue.mesh(name)
@@ -162,7 +163,7 @@ def _tilted_grasp(catalogue, name, pose, degrees, clearance=0.00075):
     """A grasp of a lying object along its long axis, the closing direction tilted
     ``degrees`` up from the horizontal, drawn back along its approach until the lowest box
     corner is ``clearance`` above the table (the labeller's table lift)."""
-    from grasp_bench.world.gripper import GripperConfig, box_corners, world_boxes
+    from grasp_bench.simulation.gripper import GripperConfig, box_corners, world_boxes
 
     v = np.asarray(catalogue.mesh(name).vertices) @ pose[:3, :3].T + pose[:3, 3]
     centre = (v.min(axis=0) + v.max(axis=0)) / 2
@@ -190,7 +191,7 @@ CLOSE_CASES = [("fork_02", "tip", 0.35), ("fork_02", "tip", 0.9), ("spoon_01", "
 
 @pytest.mark.parametrize(("name", "kind", "where"), CLOSE_CASES)
 def test_fingers_never_open_while_closing(catalogue, name, kind, where):
-    from grasp_bench.world.trial import grasp_trial
+    from grasp_bench.simulation.trial import grasp_trial
 
     pose = _lying(catalogue, name)
     make = _fingertip_grasp if kind == "tip" else _tilted_grasp
@@ -220,7 +221,13 @@ def test_fingers_never_open_while_closing(catalogue, name, kind, where):
 
 def _finger_corners(record):
     """Corners (2, 8, 3) of the finger boxes in a trace record."""
-    from grasp_bench.world.gripper import LEFT, RIGHT, GripperConfig, box_corners, gripper_boxes
+    from grasp_bench.simulation.gripper import (
+        LEFT,
+        RIGHT,
+        GripperConfig,
+        box_corners,
+        gripper_boxes,
+    )
 
     local, half = gripper_boxes(0.0, GripperConfig())
     local[LEFT, 1], local[RIGHT, 1] = record["fingers"]
@@ -229,7 +236,7 @@ def _finger_corners(record):
 
 
 def test_trials_do_not_depend_on_what_ran_before(catalogue, can_on_table):
-    from grasp_bench.world import trial as physics
+    from grasp_bench.simulation import trial as physics
 
     pose, v = can_on_table
     can = (catalogue, "can_01", pose, *_top_down(v))
@@ -246,7 +253,7 @@ def test_trials_do_not_depend_on_what_ran_before(catalogue, can_on_table):
 
 
 def test_fast_trial_agrees_with_the_reference_on_a_good_grasp(catalogue, can_on_table):
-    from grasp_bench.world.trial import REFERENCE_TRIAL, grasp_trial
+    from grasp_bench.simulation.trial import REFERENCE_TRIAL, grasp_trial
 
     pose, v = can_on_table
     fast = grasp_trial(catalogue, "can_01", pose, *_top_down(v))
@@ -255,8 +262,8 @@ def test_fast_trial_agrees_with_the_reference_on_a_good_grasp(catalogue, can_on_
 
 
 def test_perturbed_poses_stay_within_the_execution_error():
+    from grasp_bench.simulation.robust import RobustConfig, perturbed_poses
     from grasp_bench.transforms import canonical
-    from grasp_bench.world.robust import RobustConfig, perturbed_poses
 
     cfg = RobustConfig(k=400)
     q = canonical(np.array([0.3, -0.2, 0.9, 0.1]))
@@ -276,8 +283,8 @@ def test_perturbed_poses_stay_within_the_execution_error():
 
 
 def test_robust_trial_executes_k_seeded_perturbations(catalogue, can_on_table):
-    from grasp_bench.world.robust import RobustConfig, robust_trial
-    from grasp_bench.world.trial import grasp_trial
+    from grasp_bench.simulation.robust import RobustConfig, robust_trial
+    from grasp_bench.simulation.trial import grasp_trial
 
     pose, v = can_on_table
     centre, q, width = _top_down(v)

@@ -1,4 +1,4 @@
-"""Tests of grasp_bench.world.render: ray-cast views, PNG writing and the contact sheet."""
+"""Tests of grasp_bench.pictures.render: ray-cast views, PNG writing and the contact sheet."""
 
 from __future__ import annotations
 
@@ -8,8 +8,9 @@ import trimesh
 from PIL import Image
 
 from grasp_bench.errors import BadMeshError, GraspBenchError
-from grasp_bench.world.render import render_mesh, save_png
-from grasp_bench.world.sheets import SheetItem, contact_sheet
+from grasp_bench.images import save_png
+from grasp_bench.pictures.render import render_mesh
+from grasp_bench.pictures.sheets import SheetItem, contact_sheet
 
 
 def _on_table(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
@@ -149,7 +150,7 @@ def test_contact_sheet_errors(tmp_path, box, sphere):
 
 
 def test_cloud_overlay_crops_enlarges_and_draws_points():
-    from grasp_bench.world.sheets import cloud_overlay
+    from grasp_bench.pictures.sheets import cloud_overlay
 
     ids = np.full((48, 64), 0)
     ids[20:30, 30:40] = 1

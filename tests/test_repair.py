@@ -11,8 +11,8 @@ from click.testing import CliRunner
 
 from grasp_bench.cli import main
 from grasp_bench.errors import BadMeshError
-from grasp_bench.world import meshes
-from grasp_bench.world.repair import REMESH_TOLERANCE, defects, hausdorff, repair
+from grasp_bench.objects import meshes
+from grasp_bench.objects.repair import REMESH_TOLERANCE, defects, hausdorff, repair
 
 
 def _merged(*parts: trimesh.Trimesh) -> trimesh.Trimesh:

@@ -7,7 +7,7 @@ import pytest
 
 from grasp_bench.classes import CLASSES
 from grasp_bench.errors import ConfigError
-from grasp_bench.world import meshes, shapes
+from grasp_bench.objects import meshes, shapes
 
 
 def _corners(template):

@@ -18,9 +18,9 @@ from grasp_bench.labelling.fitness import combine, factors, on_table
 from grasp_bench.labelling.starts import TOP_TURNS, person_starts, top_down
 from grasp_bench.sensing.capture import capture, capture_seed, load_capture_config
 from grasp_bench.sensing.scene import posed_mesh
+from grasp_bench.simulation.collision import CollisionScene
+from grasp_bench.simulation.gripper import GripperConfig
 from grasp_bench.transforms import quat_to_matrix
-from grasp_bench.world.collision import CollisionScene
-from grasp_bench.world.gripper import GripperConfig
 
 
 @pytest.fixture(scope="module", params=["can_01", "bowl_04", "fork_02"])

@@ -40,8 +40,8 @@ import numpy as np
 
 from grasp_bench.labelling.fitness import FitnessConfig, centre_factor
 from grasp_bench.labelling.starts import WIDTH_MARGIN
-from grasp_bench.world.gripper import GripperConfig, box_corners, gripper_boxes, world_boxes
-from grasp_bench.world.trial import GraspTrialConfig
+from grasp_bench.simulation.gripper import GripperConfig, box_corners, gripper_boxes, world_boxes
+from grasp_bench.simulation.trial import GraspTrialConfig
 
 #: The farthest (m) a grasp is backed off its approach to clear the table.
 MAX_LIFT = 0.015

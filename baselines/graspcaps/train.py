@@ -179,7 +179,7 @@ def curves_plot(curves: list[dict[str, Any]], out: str | Path, title: str = "") 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from grasp_bench.world.render import save_figure
+    from grasp_bench.images import save_figure
 
     x = np.arange(1, len(curves) + 1)
     fig, (ax, acc, rot) = plt.subplots(1, 3, figsize=(12, 3.6), dpi=110)

@@ -36,7 +36,7 @@ def generate_cmd(preset: str, out: Path, catalogue_dir: Path | None, workers: in
     from grasp_bench.data.real import generate_real
     from grasp_bench.data.recipe import load_generate_config
     from grasp_bench.data.runner import Runner
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
     runner = Runner(workers, scheduler)
     if real is not None:

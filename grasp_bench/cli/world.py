@@ -31,7 +31,7 @@ def objects() -> None:
 @click.option("--json", "as_json", is_flag=True, help="Print JSON instead of a table.")
 def objects_list(catalogue_dir: Path | None, sets: str, as_json: bool) -> None:
     """List the objects: name, class, set, extents and mass."""
-    from grasp_bench.world.catalogue import SETS, Catalogue
+    from grasp_bench.objects.catalogue import SETS, Catalogue
 
     cat = Catalogue.load(catalogue_dir)
     rows = cat.select(SETS if sets == "all" else (sets,))
@@ -58,8 +58,9 @@ def objects_list(catalogue_dir: Path | None, sets: str, as_json: bool) -> None:
 @click.option("--size", type=click.IntRange(32, 4096), default=512, show_default=True)
 def objects_show(name: str, catalogue_dir: Path | None, out: Path, size: int) -> None:
     """Render one object to a PNG."""
-    from grasp_bench.world.catalogue import Catalogue
-    from grasp_bench.world.render import render_mesh, save_png
+    from grasp_bench.images import save_png
+    from grasp_bench.objects.catalogue import Catalogue
+    from grasp_bench.pictures.render import render_mesh
 
     cat = Catalogue.load(catalogue_dir)
     mesh = cat.mesh(cat.entry(name).name)
@@ -77,8 +78,8 @@ def objects_show(name: str, catalogue_dir: Path | None, out: Path, size: int) ->
 def objects_sheet(catalogue_dir: Path | None, out: Path, sets: str, columns: int) -> None:
     """Draw a contact sheet of the catalogue, grouped by class (novel objects last)."""
     from grasp_bench.classes import CLASSES
-    from grasp_bench.world.catalogue import SETS, Catalogue
-    from grasp_bench.world.sheets import SheetItem, contact_sheet
+    from grasp_bench.objects.catalogue import SETS, Catalogue
+    from grasp_bench.pictures.sheets import SheetItem, contact_sheet
 
     cat = Catalogue.load(catalogue_dir)
     rows = cat.select(SETS if sets == "all" else (sets,))
@@ -109,7 +110,7 @@ def objects_build(recipe: Path | None, out: Path, workers: int, check_dir: Path 
     """Build the catalogue from its recipe (the same bytes on every run and worker count)."""
     import time
 
-    from grasp_bench.world.catalogue import (
+    from grasp_bench.objects.catalogue import (
         Catalogue,
         build_catalogue,
         compare_manifests,
@@ -152,8 +153,8 @@ def objects_build(recipe: Path | None, out: Path, workers: int, check_dir: Path 
 def objects_import(folder: Path, out: Path | None, into: Path | None, manifest: Path | None,
                    scale: float, workers: int, as_json: bool) -> None:
     """Import a folder of OBJ/STL/PLY/GLB meshes mapped to classes by a small manifest."""
-    from grasp_bench.world.catalogue import default_catalogue_dir
-    from grasp_bench.world.importing import import_meshes
+    from grasp_bench.objects.catalogue import default_catalogue_dir
+    from grasp_bench.objects.importing import import_meshes
 
     if (out is None) == (into is None):
         raise GraspBenchError("give either --out NEW_FOLDER or --into EXISTING_CATALOGUE")
@@ -248,9 +249,9 @@ def capture_cmd(name: str | None, catalogue_dir: Path | None, seed: int, out: Pa
         if name is None:
             raise GraspBenchError("name an object to capture (see 'grasp-bench objects list') "
                                   "or give --real FILE")
+        from grasp_bench.objects.catalogue import Catalogue
+        from grasp_bench.pictures.sheets import cloud_overlay
         from grasp_bench.sensing.camera import project
-        from grasp_bench.world.catalogue import Catalogue
-        from grasp_bench.world.sheets import cloud_overlay
 
         catalogue = Catalogue.load(catalogue_dir)
         entry = catalogue.entry(name)
@@ -297,11 +298,11 @@ def labels_show(name: str, catalogue_dir: Path | None, seed: int, out: Path, top
     import numpy as np
 
     from grasp_bench.labelling.annealing import label_cloud, load_label_config
+    from grasp_bench.objects.catalogue import Catalogue
+    from grasp_bench.pictures.sheets import grasp_sheet
     from grasp_bench.seeds import seed_for
     from grasp_bench.sensing.capture import capture, load_capture_config
     from grasp_bench.sensing.scene import posed_mesh
-    from grasp_bench.world.catalogue import Catalogue
-    from grasp_bench.world.sheets import grasp_sheet
 
     cfg = load_label_config(config)
     cat = Catalogue.load(catalogue_dir)
@@ -351,8 +352,8 @@ def labels_report(catalogue_dir: Path | None, out: Path, which: str, per_class: 
 
     from grasp_bench.labelling.annealing import load_label_config
     from grasp_bench.labelling.labels import run_trials, write_report
+    from grasp_bench.objects.catalogue import Catalogue
     from grasp_bench.sensing.capture import load_capture_config
-    from grasp_bench.world.catalogue import Catalogue
 
     cfg = load_label_config(config)
     if mode is not None:

@@ -16,7 +16,7 @@ from grasp_bench.data.jobs import job_file, load_job
 from grasp_bench.seeds import name_key
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
 
 def assemble(catalogue: Catalogue, work: Path, by_class: dict[str, list[str]],

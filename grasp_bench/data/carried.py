@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from grasp_bench.errors import ConfigError
-from grasp_bench.world.catalogue import Catalogue
+from grasp_bench.objects.catalogue import Catalogue
 
 
 def catalogue_record(catalogue: Catalogue | None) -> dict[str, str]:
@@ -20,7 +20,7 @@ def catalogue_record(catalogue: Catalogue | None) -> dict[str, str]:
     the folder's absolute path; "none" for real captures) and ``catalogue_manifest_sha256``
     (of its manifest.json), by which score and verify find it again."""
     from grasp_bench.files import file_sha256
-    from grasp_bench.world.catalogue import default_catalogue_dir
+    from grasp_bench.objects.catalogue import default_catalogue_dir
 
     if catalogue is None:
         return {"catalogue": "none", "catalogue_manifest_sha256": ""}

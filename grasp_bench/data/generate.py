@@ -43,7 +43,7 @@ from grasp_bench.files import write_atomic
 from grasp_bench.logs import get_logger
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
 
 log = get_logger(__name__)

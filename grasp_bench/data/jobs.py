@@ -24,8 +24,8 @@ from grasp_bench.logs import get_logger
 from grasp_bench.seeds import seed_for
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue
-    from grasp_bench.world.robust import RobustTrial
+    from grasp_bench.objects.catalogue import Catalogue
+    from grasp_bench.simulation.robust import RobustTrial
 
 log = get_logger(__name__)
 
@@ -162,9 +162,9 @@ def execute_row(cat: Catalogue, res: Resolved, name: str, index: int,
                 capture: dict[str, np.ndarray], lab: dict[str, np.ndarray], row: int
                 ) -> RobustTrial:
     """Grasp ``row`` of a labelled cloud executed robust_k times under the config's execution
-    error (world/robust.py), seeded by the grasp's identity (master seed, object, capture,
+    error (simulation/robust.py), seeded by the grasp's identity (master seed, object, capture,
     row): the physics sample and the verification run the same executions of a row."""
-    from grasp_bench.world.robust import RobustConfig, robust_trial
+    from grasp_bench.simulation.robust import RobustConfig, robust_trial
 
     g = res.cfg
     robust = RobustConfig(k=g.robust_k, position_error=g.robust_position_error,
@@ -247,7 +247,7 @@ _CATALOGUES: dict[str, Catalogue] = {}
 def catalogue_at(root: str) -> Catalogue:
     """The catalogue at ``root``, loaded once per worker process."""
     if root not in _CATALOGUES:
-        from grasp_bench.world.catalogue import Catalogue
+        from grasp_bench.objects.catalogue import Catalogue
 
         _CATALOGUES[root] = Catalogue.load(root)
     return _CATALOGUES[root]

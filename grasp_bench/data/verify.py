@@ -13,7 +13,7 @@ from grasp_bench.data.jobs import capture_job, job_file, job_id, label_job, load
 from grasp_bench.logs import progress
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
 
 def verify(catalogue: Catalogue, path: str | Path, samples: int, seed: int = 0

@@ -19,9 +19,9 @@ import numpy as np
 from grasp_bench.config import require
 from grasp_bench.labelling.fitness import FitnessConfig, centre_factor, combine, factors, on_table
 from grasp_bench.labelling.starts import Starts, person_starts
+from grasp_bench.simulation.collision import CollisionScene
+from grasp_bench.simulation.gripper import GripperConfig, world_boxes
 from grasp_bench.transforms import canonical, quat_multiply, quat_to_matrix
-from grasp_bench.world.collision import CollisionScene
-from grasp_bench.world.gripper import GripperConfig, world_boxes
 
 log = logging.getLogger(__name__)
 
@@ -218,7 +218,7 @@ def table_lift(points: np.ndarray, normals: np.ndarray, quaternion: np.ndarray,
     drawn back along the approach until the lowest box corner is tip_clearance / 2 above
     the table, by at most ``cfg.max_lift`` (further, and the grasp stays where it is, to
     collide)."""
-    from grasp_bench.world.gripper import box_corners
+    from grasp_bench.simulation.gripper import box_corners
 
     fc = cfg.fitness
     pts = np.asarray(points, dtype=np.float64)

@@ -50,8 +50,8 @@ import numpy as np
 from numba import njit
 
 from grasp_bench.config import require
+from grasp_bench.simulation.gripper import GripperConfig, box_corners, world_boxes
 from grasp_bench.transforms import quat_to_matrix
-from grasp_bench.world.gripper import GripperConfig, box_corners, world_boxes
 
 FACTORS = ("centre", "between", "contact", "normals", "width")
 

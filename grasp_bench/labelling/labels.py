@@ -24,12 +24,12 @@ from grasp_bench.logs import progress
 from grasp_bench.seeds import seed_for
 from grasp_bench.sensing.capture import CaptureConfig, capture, capture_seed
 from grasp_bench.sensing.scene import posed_mesh
-from grasp_bench.world.collision import CollisionScene, collide_reference
-from grasp_bench.world.gripper import world_boxes
-from grasp_bench.world.trial import grasp_trial
+from grasp_bench.simulation.collision import CollisionScene, collide_reference
+from grasp_bench.simulation.gripper import world_boxes
+from grasp_bench.simulation.trial import grasp_trial
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
 
 @dataclass(frozen=True)
@@ -71,7 +71,7 @@ def why_ungraspable(vertices: np.ndarray, stroke: float) -> str:
 
 def _object_trials(args: tuple[Any, ...]) -> tuple[list[Trial], dict[str, Any]]:
     """Label one capture of one object and execute a sample of its grasps (one worker)."""
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
     cat_dir, name, capture_cfg, anneal_cfg, master_seed, top, spread = args
     cat = Catalogue.load(cat_dir)
@@ -211,7 +211,7 @@ def calibration_plot(trials: Sequence[Trial], out: str | Path, threshold: float,
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from grasp_bench.world.render import save_figure
+    from grasp_bench.images import save_figure
 
     fit = np.array([t.fitness for t in trials]) if fitness is None else np.asarray(fitness)
     ok = np.array([t.success for t in trials], dtype=float)

@@ -26,8 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from grasp_bench.simulation.gripper import GripperConfig
 from grasp_bench.transforms import canonical, matrix_to_quat
-from grasp_bench.world.gripper import GripperConfig
 
 #: The rule's fingertips stay this far (m) above the table (or whatever lies under them), so
 #: that an execution error of a few millimetres does not put them into it.

@@ -44,7 +44,7 @@ from grasp_bench.scoring.validate import MAX_WIDTH, validate_predictions
 
 if TYPE_CHECKING:
     from grasp_bench.data.runner import Runner
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
 __all__ = ["MAX_WIDTH", "Evaluator", "ScoreConfig"]
 
@@ -253,8 +253,8 @@ class Evaluator:
         """Per cloud: the top grasp free of the true mesh and the table; and free and at or
         above the labeller's threshold under the dataset's own fitness settings."""
         from grasp_bench.labelling.fitness import combine, factors
-        from grasp_bench.world.collision import CollisionScene
-        from grasp_bench.world.gripper import world_boxes
+        from grasp_bench.simulation.collision import CollisionScene
+        from grasp_bench.simulation.gripper import world_boxes
 
         label = self.label_config()
         free: dict[int, bool] = {}

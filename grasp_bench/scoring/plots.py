@@ -24,7 +24,7 @@ def score_plots(result: dict[str, Any], out_dir: str | Path) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from grasp_bench.world.render import save_figure
+    from grasp_bench.images import save_figure
 
     out = Path(out_dir)
     title = f"{result['model']} on {result['dataset']} {result['split']}"

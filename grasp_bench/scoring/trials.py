@@ -2,7 +2,7 @@
 pose, one job a cloud, on the runner of ``data/runner.py`` (in process, a local pool or Dask;
 the results do not depend on which).
 
-The top grasp is executed ``robust_k`` times (world/physics.py's robust trial): at its pose
+The top grasp is executed ``robust_k`` times (simulation/physics.py's robust trial): at its pose
 (the nominal outcome) and at ``robust_k - 1`` poses under a seeded execution error. The seed is
 keyed by the cloud's identity (dataset master seed, object, capture index), never by the file
 scored, so every predictions file for a dataset meets the same execution errors and two files
@@ -22,8 +22,8 @@ from grasp_bench.seeds import seed_for
 
 if TYPE_CHECKING:
     from grasp_bench.data.runner import Runner
+    from grasp_bench.objects.catalogue import Catalogue
     from grasp_bench.scoring.evaluate import Evaluator, ScoreConfig
-    from grasp_bench.world.catalogue import Catalogue
 
 def cloud_job(args: tuple[str, str, list[list[float]], str, np.random.SeedSequence, str]
               ) -> tuple[int, dict[str, Any]]:
@@ -33,8 +33,8 @@ def cloud_job(args: tuple[str, str, list[list[float]], str, np.random.SeedSequen
     grasps as JSON (a list of [position, quaternion, width] or null per rank), the cloud's
     seed sequence (keyed by its identity), and the ScoreConfig as JSON with the row.
     """
-    from grasp_bench.world.robust import RobustConfig, robust_trial
-    from grasp_bench.world.trial import grasp_trial
+    from grasp_bench.simulation.robust import RobustConfig, robust_trial
+    from grasp_bench.simulation.trial import grasp_trial
 
     root, name, pose_rows, grasps_json, seed, cfg_json = args
     cfg = json.loads(cfg_json)

@@ -224,7 +224,7 @@ def render_depth_tiny(meshes: Sequence[Mesh], cfg: CameraConfig, pose: np.ndarra
     import tempfile
     from pathlib import Path
 
-    from grasp_bench.world.physics import pybullet_module
+    from grasp_bench.simulation.physics import pybullet_module
 
     p = pybullet_module()
     pose = camera_pose(cfg) if pose is None else pose

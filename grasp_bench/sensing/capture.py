@@ -33,7 +33,7 @@ from grasp_bench.sensing.scene import (
 )
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
 
 @dataclass(frozen=True)
@@ -231,8 +231,8 @@ def write_outputs(out: str | Path, processed: Processed, meta: dict[str, Any], *
     ``capture.json`` (counts, poses, seed, config hash). A discarded capture has no
     ``cloud.ply``; its JSON says why."""
     from grasp_bench.files import write_atomic
+    from grasp_bench.images import save_png
     from grasp_bench.sensing.camera import depth_png_bytes
-    from grasp_bench.world.render import save_png
 
     out = Path(out)
     try:

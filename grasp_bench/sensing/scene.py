@@ -16,7 +16,7 @@ from grasp_bench.config import require
 from grasp_bench.transforms import random_quaternion
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ def place_object(catalogue: Catalogue, name: str, cfg: SceneConfig, rng: np.rand
                  ) -> Placement:
     """Drop object ``name`` at a random place in view, in a random orientation, and let it
     settle on the table (pybullet, see physics.drop_object)."""
-    from grasp_bench.world.physics import drop_object
+    from grasp_bench.simulation.physics import drop_object
 
     mesh = catalogue.mesh(name)
     # The object may come to rest on any side, so keep the whole sphere it sweeps in view.

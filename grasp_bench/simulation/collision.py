@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from grasp_bench.world.gripper import box_corners
+from grasp_bench.simulation.gripper import box_corners
 
 #: Thickness of the FCL table box of the reference check (m); its top face is z = 0.
 _TABLE_DEPTH = 1.0

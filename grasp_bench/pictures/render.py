@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import io
-import os
-import pathlib
 from dataclasses import dataclass
 from typing import Any
 
@@ -19,7 +16,7 @@ def _open3d() -> Any:
 
     return importlib.import_module("open3d")
 
-__all__ = ["render_mesh", "save_figure", "save_png"]
+__all__ = ["render_mesh"]
 
 #: Vertical (or, for a portrait image, horizontal) field of view of the pinhole camera, radians.
 #: Narrow enough that perspective does not distort small objects much.
@@ -310,70 +307,3 @@ def _colour_lut(color: tuple[float, float, float]) -> np.ndarray:
 def _levels(grey: np.ndarray) -> np.ndarray:
     """Return the lookup-table row (0..1023) of each linear grey level in [0, 1]."""
     return (np.clip(grey, 0.0, 1.0) * np.float32(1023.0) + np.float32(0.5)).astype(np.intp)
-
-
-def part_path(out) -> tuple[pathlib.Path, pathlib.Path]:
-    """Return ``(out, out + '.part')`` with the parent folder created, or raise."""
-    out = pathlib.Path(out)
-    try:
-        out.parent.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise GraspBenchError(
-            f"cannot create the folder for {out}: {exc.strerror or exc}; "
-            "choose an output path in a writable folder"
-        ) from None
-    return out, out.with_name(out.name + ".part")
-
-
-def finish_part(part: pathlib.Path, out: pathlib.Path) -> pathlib.Path:
-    """Atomically move the finished ``part`` file to ``out``."""
-    os.replace(part, out)
-    return out
-
-
-def save_png(image: np.ndarray, out) -> pathlib.Path:
-    """Write one RGB image as a PNG file.
-
-    The file is written to ``out`` + ``.part`` and then renamed, so ``out`` is never left
-    half-written; parent folders are created.
-
-    Parameters
-    ----------
-    image : numpy.ndarray, shape (h, w, 3), uint8
-        RGB image, row 0 at the top.
-    out : str or pathlib.Path
-        Destination PNG path.
-
-    Returns
-    -------
-    pathlib.Path
-        ``out``.
-    """
-    from PIL import Image
-
-    image = np.asarray(image)
-    if image.ndim != 3 or image.shape[2] != 3 or image.dtype != np.uint8:
-        raise GraspBenchError(
-            f"image must be an (h, w, 3) uint8 array; found {image.shape} {image.dtype}"
-        )
-    out, part = part_path(out)
-    try:
-        Image.fromarray(image).save(part, format="PNG")
-        return finish_part(part, out)
-    except OSError as exc:
-        part.unlink(missing_ok=True)
-        raise GraspBenchError(f"cannot write {out}: {exc.strerror or exc}") from None
-
-
-def save_figure(fig: Any, out) -> pathlib.Path:
-    """Write a matplotlib figure as a PNG (atomically, like save_png) and close it."""
-    import matplotlib.pyplot as plt
-
-    from grasp_bench.files import write_atomic
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    out = pathlib.Path(out)
-    write_atomic(out, buf.getvalue())
-    return out

@@ -11,7 +11,7 @@ import numpy as np
 from manifold3d import CrossSection, Manifold
 
 from grasp_bench.errors import ConfigError
-from grasp_bench.world.primitives import (
+from grasp_bench.objects.primitives import (
     _N_BIG,
     _N_BUMP,
     _N_SMALL,

@@ -1,5 +1,5 @@
 """Importing a lab's own meshes into a catalogue: the import manifest (class, scale, density
-or mass, resting pose), each mesh repaired (world/repair.py), rested and decomposed, in
+or mass, resting pose), each mesh repaired (objects/repair.py), rested and decomposed, in
 parallel, into a new catalogue folder or added to an existing one."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ from grasp_bench.classes import class_id
 from grasp_bench.config import from_dict, load_toml
 from grasp_bench.errors import BadMeshError, ConfigError
 from grasp_bench.logs import progress
-from grasp_bench.world.catalogue import (
+from grasp_bench.objects.catalogue import (
     DEFAULT_CATALOGUE,
     NAME_PATTERN,
     Catalogue,
@@ -82,7 +82,7 @@ def read_import_manifest(path: str | Path) -> list[ImportSpec]:
     ``pose``; a top-level ``pose`` and ``up`` are the defaults of the rows."""
     import dataclasses
 
-    from grasp_bench.world.meshes import POSES
+    from grasp_bench.objects.meshes import POSES
 
     path = Path(path)
     data = load_toml(path)
@@ -135,9 +135,9 @@ def _import_one(job: tuple[str, ImportSpec, str, float, CatalogueConfig]
     """One mesh of an import: loaded, scaled, repaired, validated, rested, finished. Returns
     (the built object or None, why it was refused, the repair steps, how far they moved the
     surface (m), how far its resting pose tilts the file's up axis (degrees))."""
-    from grasp_bench.world import meshes
-    from grasp_bench.world.physics import mass_properties
-    from grasp_bench.world.repair import repair as repair_mesh
+    from grasp_bench.objects import meshes
+    from grasp_bench.objects.mass import mass_properties
+    from grasp_bench.objects.repair import repair as repair_mesh
 
     path, spec, name, scale, cfg = job
     try:
@@ -173,7 +173,7 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
                   into: bool = False, workers: int = 1) -> ImportReport:
     """Import a folder of a lab's own meshes (OBJ/STL/PLY/GLB) as a catalogue in ``out``.
 
-    Each mesh is scaled (``scale`` times the row's own), repaired (world/repair.py: split
+    Each mesh is scaled (``scale`` times the row's own), repaired (objects/repair.py: split
     non-manifold edges and vertices, drop degenerate and duplicate faces and loose debris,
     fix the winding, fill holes, or remesh within a tolerance), turned to its most probable
     resting pose, and re-centred. A mesh that cannot be made usable is reported as

@@ -1,6 +1,6 @@
 """Mesh-level geometry of the object catalogue: conversion, validation, resting pose, convex
 decomposition for physics, and the deterministic files (and sha256) of a mesh (repair:
-world/repair.py).
+objects/repair.py).
 
 Everything here works on ``trimesh.Trimesh`` and ``manifold3d.Manifold`` objects in metres,
 in the object frame: z up, resting on z = 0, centre of mass at x = y = 0.

@@ -123,7 +123,7 @@ class ObjectEntry:
     center_mass: tuple[float, float, float]
     licence: str
     source: str
-    #: Wall thickness (m) of a hollow object (physics.mass_properties); 0: a solid. Written
+    #: Wall thickness (m) of a hollow object (objects.mass.mass_properties); 0: a solid. Written
     #: to the manifest only when set.
     shell: float = 0.0
 
@@ -252,7 +252,7 @@ def _entry_from_json(row: Mapping[str, Any], where: Path) -> ObjectEntry:
 def load_recipe(path: str | Path) -> CatalogueConfig:
     """Load and check a catalogue recipe TOML."""
     cfg = from_dict(CatalogueConfig, load_toml(path), str(path))
-    from grasp_bench.world.shapes import TEMPLATES
+    from grasp_bench.objects.shapes import TEMPLATES
 
     for tc in cfg.objects:
         if tc.template not in TEMPLATES:
@@ -295,7 +295,7 @@ class _Job:
 
 def plan(cfg: CatalogueConfig) -> list[_Job]:
     """The objects a recipe makes, in manifest order, with their sampled parameters."""
-    from grasp_bench.world.shapes import TEMPLATES
+    from grasp_bench.objects.shapes import TEMPLATES
 
     jobs = []
     for tc in cfg.objects:
@@ -328,8 +328,8 @@ def _finish(mesh: trimesh.Trimesh, *, name: str, class_name: str, set_name: str,
             cfg: CatalogueConfig, source: str, licence: str, shell: float = 0.0) -> _Built:
     """Canonicalise a resting mesh, decompose it, and make its manifest row and file bytes;
     ``shell`` > 0 (m) makes it hollow, with walls that thick, for its mass properties."""
-    from grasp_bench.world import meshes
-    from grasp_bench.world.physics import mass_properties
+    from grasp_bench.objects import meshes
+    from grasp_bench.objects.mass import mass_properties
 
     mesh = meshes.canonicalise(mesh)
     meshes.validate(mesh)
@@ -376,7 +376,7 @@ def _reload_ply(data: bytes) -> trimesh.Trimesh:
 
 
 def _build_one(job: _Job) -> _Built:
-    from grasp_bench.world import meshes, shapes
+    from grasp_bench.objects import meshes, shapes
 
     t = shapes.TEMPLATES[job.template]
     mesh = meshes.manifold_to_trimesh(shapes.build(job.template, job.parameters))

@@ -17,10 +17,10 @@ from grasp_bench.transforms import (
 )
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue, ObjectEntry
-    from grasp_bench.world.trial import GraspTrialConfig
+    from grasp_bench.objects.catalogue import Catalogue, ObjectEntry
+    from grasp_bench.simulation.trial import GraspTrialConfig
 
-from grasp_bench.world.physics import mesh_inertia
+from grasp_bench.objects.mass import mesh_inertia
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ _MODELS_MAX = 32
 def _object_model(catalogue: Catalogue, name: str) -> _ObjectModel:
     """The cached model of object ``name`` (keyed by its files' sha256, so an edited
     catalogue is reloaded)."""
-    from grasp_bench.world.collision import CollisionScene
+    from grasp_bench.simulation.collision import CollisionScene
 
     entry = catalogue.entry(name)
     key = (str(catalogue.root), name, entry.sha256, entry.collision_sha256)
@@ -76,7 +76,7 @@ def _lowest(position: np.ndarray, quaternion: np.ndarray, width: float, open_wid
             g: Any) -> float:
     """Lowest z (m) of the gripper's box corners at the grasp pose (opened to ``width``) and
     at the pre-grasp (opened to ``open_width``); between them the corners move linearly."""
-    from grasp_bench.world.gripper import box_corners, world_boxes
+    from grasp_bench.simulation.gripper import box_corners, world_boxes
 
     pre = position - quat_to_matrix(quaternion)[:, 0] * g.pregrasp_offset
     return min(float(box_corners(*world_boxes(p, quaternion, w, g))[..., 2].min())
@@ -87,7 +87,7 @@ def _infeasible(model: _ObjectModel, object_pose: np.ndarray, position: np.ndarr
                 quaternion: np.ndarray, width: float, open_width: float, g: Any,
                 tolerance: float) -> str:
     """"table", "start" or "" (see grasp_trial)."""
-    from grasp_bench.world.gripper import world_boxes
+    from grasp_bench.simulation.gripper import world_boxes
 
     if _lowest(position, quaternion, width, open_width, g) < -tolerance:
         return "table"
@@ -102,10 +102,10 @@ def trial_feasibility(catalogue: Catalogue, name: str, object_pose: np.ndarray,
                       gripper: Any = None, cfg: GraspTrialConfig | None = None) -> str:
     """Why grasp_trial would not simulate a grasp: "table", "start" or "" when it would (see
     grasp_trial; arguments as there)."""
-    from grasp_bench.world.gripper import GripperConfig
+    from grasp_bench.simulation.gripper import GripperConfig
 
     g = gripper if gripper is not None else GripperConfig()
-    from grasp_bench.world.trial import GraspTrialConfig
+    from grasp_bench.simulation.trial import GraspTrialConfig
 
     cfg = cfg if cfg is not None else GraspTrialConfig()
     open_w = min(float(width) + cfg.open_margin, g.max_width)
@@ -122,7 +122,7 @@ def _free_approach(model: _ObjectModel, object_pose: np.ndarray, position: np.nd
     The boxes move along their own x axis, so the volume a box sweeps over a travel ``s`` is
     the box lengthened by ``s``: one exact collision query per bisection step.
     """
-    from grasp_bench.world.gripper import world_boxes
+    from grasp_bench.simulation.gripper import world_boxes
 
     rot = quat_to_matrix(quaternion)
     x = rot[:, 0]
@@ -162,7 +162,7 @@ def _free_close(model: _ObjectModel, object_pose: np.ndarray, position: np.ndarr
     As for the approach: a finger moves along its own y axis, so its swept volume is the box
     lengthened inwards, and both fingers move together (the gear).
     """
-    from grasp_bench.world.gripper import LEFT, RIGHT, world_boxes
+    from grasp_bench.simulation.gripper import LEFT, RIGHT, world_boxes
 
     c0, r, h0 = world_boxes(position[None], quaternion[None], np.array([open_width]), g)
     c0, r, h0 = c0[:, :2], r, h0[:, :2]  # the fingers; the palm does not move
@@ -195,7 +195,7 @@ def _table_stop(position: np.ndarray, quaternion: np.ndarray, rot: np.ndarray,
     up to 14 mm, a lying can whose lower finger met the table) or the pads dragged on the
     table, and fingertip grasps 0.75 mm above the table hinged on Bullet's contact precision.
     """
-    from grasp_bench.world.gripper import box_corners, world_boxes
+    from grasp_bench.simulation.gripper import box_corners, world_boxes
 
     corners = box_corners(*world_boxes(position, quaternion, open_width, g))
     # The left finger (box 0) closes along +y, the right one along -y: one of them sinks.
@@ -221,7 +221,7 @@ def _snap_to_table(model: _ObjectModel, object_pose: np.ndarray, position: np.nd
     fingertip, so that the finger pinned the fork down instead of squeezing it, changed with
     the pose by a tenth of a millimetre, and with the solver's iteration count.
     """
-    from grasp_bench.world.gripper import box_corners, world_boxes
+    from grasp_bench.simulation.gripper import box_corners, world_boxes
 
     down = -float(rot[2, 0])
     if cfg.tip_snap <= 0 or down < 0.1:

@@ -11,10 +11,10 @@ import numpy as np
 from grasp_bench.config import require
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
-from grasp_bench.world.feasibility import _lowest
-from grasp_bench.world.trial import GraspTrial, GraspTrialConfig, grasp_trial
+from grasp_bench.simulation.feasibility import _lowest
+from grasp_bench.simulation.trial import GraspTrial, GraspTrialConfig, grasp_trial
 
 
 @dataclass(frozen=True)
@@ -107,7 +107,7 @@ def robust_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
         is as high as the grasp's own (or at the table top): the arm's error cannot push the
         gripper into the table, which stops it, as a guarded move would.
     """
-    from grasp_bench.world.gripper import GripperConfig
+    from grasp_bench.simulation.gripper import GripperConfig
 
     g = gripper if gripper is not None else GripperConfig()
     cfg = cfg if cfg is not None else GraspTrialConfig()

@@ -13,12 +13,8 @@ from typing import Any
 import numpy as np
 
 from grasp_bench.errors import BadMeshError, GraspBenchError
-from grasp_bench.world.render import (
-    finish_part,
-    part_path,
-    render_mesh,
-    save_png,
-)
+from grasp_bench.images import finish_part, part_path, save_png
+from grasp_bench.pictures.render import render_mesh
 
 
 @dataclass(frozen=True)
@@ -264,7 +260,7 @@ def grasp_sheet(points: np.ndarray, grasps: Sequence[tuple[np.ndarray, np.ndarra
     import matplotlib.pyplot as plt
     from mpl_toolkits.mplot3d.art3d import Line3DCollection, Poly3DCollection
 
-    from grasp_bench.world.gripper import GripperConfig, box_corners, world_boxes
+    from grasp_bench.simulation.gripper import GripperConfig, box_corners, world_boxes
 
     g = gripper if gripper is not None else GripperConfig()
     pts = np.asarray(points, dtype=np.float64)

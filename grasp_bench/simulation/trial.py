@@ -22,9 +22,9 @@ from grasp_bench.transforms import (
 )
 
 if TYPE_CHECKING:
-    from grasp_bench.world.catalogue import Catalogue
+    from grasp_bench.objects.catalogue import Catalogue
 
-from grasp_bench.world.feasibility import (
+from grasp_bench.simulation.feasibility import (
     _free_approach,
     _free_close,
     _infeasible,
@@ -32,7 +32,7 @@ from grasp_bench.world.feasibility import (
     _snap_to_table,
     _table_stop,
 )
-from grasp_bench.world.physics import COLLISION_MARGIN, Simulator
+from grasp_bench.simulation.physics import COLLISION_MARGIN, Simulator
 
 
 @dataclass(frozen=True)
@@ -320,7 +320,7 @@ def grasp_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
     Simulating those would start the bodies interpenetrating, and Bullet's push-out can fling
     an object upwards into the fingers: a "success" no robot could reproduce.
     """
-    from grasp_bench.world.gripper import LEFT, PALM, GripperConfig, gripper_boxes
+    from grasp_bench.simulation.gripper import LEFT, PALM, GripperConfig, gripper_boxes
 
     g = gripper if gripper is not None else GripperConfig()
     cfg = cfg if cfg is not None else GraspTrialConfig()

@@ -1,0 +1,1 @@
+"""The objects: procedural and imported meshes, their repair, mass properties and the catalogue."""

@@ -1,0 +1,1 @@
+"""Pictures of meshes, clouds and grasps: renders and contact sheets."""

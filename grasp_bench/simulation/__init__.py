@@ -1,0 +1,1 @@
+"""The simulated world: the gripper, collision checks, pybullet physics and the grasp trial."""
