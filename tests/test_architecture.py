@@ -15,9 +15,13 @@ import pytest
 PACKAGE = Path(__file__).resolve().parents[1] / "grasp_bench"
 
 #: The stages in pipeline order; a module may import its own stage and the ones before it.
-#: The foundations (modules at the package root) come first, the command line last.
+#: The foundations (modules at the package root) come first, then the stages, the declared
+#: public API (``grasp_bench/api.py``, which imports from every stage) and the command line.
 STAGES = ("", "objects", "simulation", "pictures", "sensing", "labelling", "data", "publishing",
-          "scoring", "cli")
+          "scoring", "api", "cli")
+
+#: Root modules that are a stage of their own rather than a foundation.
+ROOT_STAGES = ("api",)
 
 #: Modules that must never import torch (the scorer, the schema and file I/O).
 NO_TORCH = ("grasp_bench.scoring", "grasp_bench.data.schema", "grasp_bench.data.h5io")
@@ -32,6 +36,8 @@ def _stage(module: str) -> str:
         return ""
     if parts[1] == "cli":
         return "cli"
+    if parts[1] in ROOT_STAGES:
+        return parts[1]
     if (PACKAGE / parts[1]).is_dir():
         return parts[1]
     return ""
@@ -143,10 +149,6 @@ def test_the_checker_sees_an_upward_import(tmp_path):
     assert STAGES.index(_stage("grasp_bench.scoring.evaluate")) > STAGES.index("sensing")
 
 
-def test_no_module_is_much_over_600_lines():
-    long = [f"{m}: {len(p.read_text().splitlines())}" for m, p in MODULES
-            if len(p.read_text().splitlines()) > 650]
-    assert not long, long
 
 
 def test_the_architecture_page_lists_every_module():
@@ -158,7 +160,9 @@ def test_the_architecture_page_lists_every_module():
     listed: dict[str, set[str]] = {}
     for row in re.findall(r"^\| (.+?) \| (.+?) \|", section, re.M):
         folder = re.search(r"`([a-z_]+)/`", row[0])
-        stage = "" if row[0].startswith("foundations") else folder.group(1) if folder else None
+        alone = re.match(r"`([a-z_]+)`", row[0])  # a stage that is one root module (``api``)
+        stage = ("" if row[0].startswith("foundations") else folder.group(1) if folder
+                 else alone.group(1) if alone and alone.group(1) in ROOT_STAGES else None)
         if stage is not None:
             listed[stage] = set(re.findall(r"`([a-z_0-9]+)/?`", row[1]))
     actual: dict[str, set[str]] = {}
@@ -166,9 +170,233 @@ def test_the_architecture_page_lists_every_module():
         parts = module.split(".")[1:]
         if not parts or parts[-1] in ("__main__",) or path.name == "__init__.py":
             continue
-        stage = parts[0] if len(parts) > 1 else ""
-        actual.setdefault(stage, set()).add(parts[-1])
+        actual.setdefault(_stage(module), set()).add(parts[-1])
     actual[""].add("presets")
     assert listed == actual, {k: (listed.get(k, set()) ^ actual.get(k, set()))
                               for k in set(listed) | set(actual)
                               if listed.get(k) != actual.get(k)}
+
+
+# ------------------------------------------------------------------ inside a stage: no cycles
+
+def _edges(module: str, path: Path) -> set[str]:
+    """The modules ``module`` depends on: every import, at module level, inside functions and
+    under TYPE_CHECKING. ``from pkg import sub`` depends on the submodule only, so a module
+    naming a sibling through its package is no edge to the package's ``__init__``."""
+    tree = ast.parse(path.read_text(), str(path))
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            name = _absolute(package, node)
+            for a in node.names:
+                sub = f"{name}.{a.name}"
+                out.add(sub if _is_module(sub) else name)
+    return out - {module}
+
+
+def _absolute(package: str, node: ast.ImportFrom) -> str:
+    """The absolute dotted module of a ``from ... import`` inside ``package``."""
+    if not node.level:
+        return node.module or ""
+    base = package.split(".")[: len(package.split(".")) - node.level + 1]
+    return ".".join(base + ([node.module] if node.module else []))
+
+
+def _is_module(name: str) -> bool:
+    """Whether the dotted ``name`` is a module or package of this repository."""
+    path = PACKAGE.parent / name.replace(".", "/")
+    return path.with_suffix(".py").is_file() or (path / "__init__.py").is_file()
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of ``graph`` with more than one module (or a module
+    importing itself), each sorted; found as the sets of mutually reachable modules."""
+    def reach(start: str) -> set[str]:
+        seen, todo = set(), [start]
+        while todo:
+            for nxt in graph.get(todo.pop(), ()):
+                if nxt not in seen:
+                    seen.add(nxt)
+                    todo.append(nxt)
+        return seen
+
+    reachable = {m: reach(m) for m in graph}
+    found = []
+    for m in sorted(graph):
+        component = sorted({m} | {o for o in reachable[m] if m in reachable[o]})
+        if (len(component) > 1 or m in reachable[m]) and component[0] == m:
+            found.append(component)
+    return found
+
+
+def _stage_graph(modules: list[tuple[str, Path]]) -> dict[str, dict[str, set[str]]]:
+    """Per stage, the import graph of its modules restricted to that stage."""
+    known = {m for m, _ in modules}
+    graphs: dict[str, dict[str, set[str]]] = {}
+    for module, path in modules:
+        stage = _stage(module)
+        graphs.setdefault(stage, {})[module] = {
+            n for n in _edges(module, path) if n in known and _stage(n) == stage}
+    return graphs
+
+
+def test_no_import_cycle_inside_a_stage():
+    cycles = [f"{stage or 'foundations'}: {' <-> '.join(c)}"
+              for stage, graph in _stage_graph(MODULES).items() for c in _cycles(graph)]
+    assert not cycles, "\n".join(cycles)
+
+
+def test_the_checker_sees_a_cycle_inside_a_stage(tmp_path):
+    # Two modules of one stage importing each other (one lazily, one for type checking only)
+    # are a cycle; the same imports across two stages, or a chain, are not.
+    a, b, c = tmp_path / "a.py", tmp_path / "b.py", tmp_path / "c.py"
+    a.write_text("def f():\n    from grasp_bench.sensing.capture import g\n")
+    b.write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                 "    from grasp_bench.sensing.camera import f\n")
+    c.write_text("from grasp_bench.sensing import camera\n")
+    assert "grasp_bench.sensing.capture" in _edges("grasp_bench.sensing.camera", a)
+    assert _edges("grasp_bench.sensing.scene", c) == {"grasp_bench.sensing.camera"}
+    cycle = _stage_graph([("grasp_bench.sensing.camera", a), ("grasp_bench.sensing.capture", b)])
+    assert _cycles(cycle["sensing"]) == [["grasp_bench.sensing.camera",
+                                          "grasp_bench.sensing.capture"]]
+    chain = _stage_graph([("grasp_bench.sensing.camera", a), ("grasp_bench.sensing.scene", c)])
+    assert _cycles(chain["sensing"]) == []
+    across = _stage_graph([("grasp_bench.sensing.camera", a),
+                           ("grasp_bench.labelling.starts", tmp_path / "b.py")])
+    assert not [c for g in across.values() for c in _cycles(g)]
+
+
+# ------------------------------------------------------- no private names across modules
+
+ROOTS = (PACKAGE, PACKAGE.parent / "baselines")
+
+
+def _all_modules() -> list[tuple[str, Path]]:
+    """Every module of ``grasp_bench/`` and ``baselines/`` with its dotted name."""
+    out = []
+    for root in ROOTS:
+        for path in sorted(root.rglob("*.py")):
+            parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
+            if parts[-1] == "__init__":
+                parts = parts[:-1]
+            out.append((".".join(parts), path))
+    return out
+
+
+ALL_MODULES = _all_modules()
+OURS = ("grasp_bench", "baselines")
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _dotted(node: ast.expr) -> str | None:
+    """``a.b.c`` of a chain of attributes on a name, else None."""
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        head = _dotted(node.value)
+        return f"{head}.{node.attr}" if head else None
+    return None
+
+
+def _private_uses(module: str, path: Path) -> list[str]:
+    """Every ``_private`` name ``module`` takes from another module of this repository:
+    ``from x import _name``, and ``x._name`` on a module it imported."""
+    tree = ast.parse(path.read_text(), str(path))
+    package = module if path.name == "__init__.py" else module.rsplit(".", 1)[0]
+    bound: dict[str, str] = {}  # local name -> the module of ours it is bound to
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if a.name.split(".")[0] in OURS:
+                    local = a.asname or a.name.split(".")[0]
+                    bound[local] = a.name if a.asname else local
+        elif isinstance(node, ast.ImportFrom):
+            name = _absolute(package, node)
+            if name.split(".")[0] not in OURS or name == module:
+                continue
+            for a in node.names:
+                if _private(a.name):
+                    found.append(f"{path.name}:{node.lineno} imports {a.name} from {name}")
+                elif _is_module(f"{name}.{a.name}"):
+                    bound[a.asname or a.name] = f"{name}.{a.name}"
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and _private(node.attr):
+            chain = _dotted(node.value)
+            if chain is None or chain.split(".")[0] not in bound:
+                continue
+            head, _, rest = chain.partition(".")
+            target = bound[head] + (f".{rest}" if rest else "")
+            if _is_module(target) and target != module:
+                found.append(f"{path.name}:{node.lineno} uses {target}.{node.attr}")
+    return found
+
+
+@pytest.mark.parametrize("module,path", ALL_MODULES, ids=[m for m, _ in ALL_MODULES])
+def test_no_private_name_is_taken_from_another_module(module, path):
+    found = _private_uses(module, path)
+    assert not found, "\n".join(found)
+
+
+def test_the_checker_sees_a_private_name(tmp_path):
+    fake = tmp_path / "shapes.py"
+    fake.write_text("from grasp_bench import __version__\n"
+                    "from grasp_bench.objects.primitives import _box, revolve\n"
+                    "from grasp_bench.objects import meshes\n"
+                    "import grasp_bench.objects.catalogue as cat\n"
+                    "def f():\n    return meshes._helper, cat._Built, meshes.public, self._x\n")
+    found = _private_uses("grasp_bench.objects.shapes", fake)
+    assert len(found) == 3, found
+    assert "shapes.py:2 imports _box from grasp_bench.objects.primitives" in found
+    assert "shapes.py:6 uses grasp_bench.objects.meshes._helper" in found
+    assert "shapes.py:6 uses grasp_bench.objects.catalogue._Built" in found
+
+
+# ----------------------------------------------------------------- sizes of functions, modules
+
+MAX_FUNCTION_LINES = 80
+MAX_MODULE_LINES = 600
+
+
+def _function_lengths(path: Path) -> list[tuple[str, int, int]]:
+    """(name, line, body lines) of every function and method in a file; the body is counted
+    from the first statement after the docstring to the function's last line."""
+    out = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+            body = node.body
+            if (len(body) > 1 and isinstance(body[0], ast.Expr)
+                    and isinstance(body[0].value, ast.Constant)
+                    and isinstance(body[0].value.value, str)):
+                body = body[1:]
+            out.append((node.name, node.lineno, (node.end_lineno or 0) - body[0].lineno + 1))
+    return out
+
+
+@pytest.mark.parametrize("module,path", ALL_MODULES, ids=[m for m, _ in ALL_MODULES])
+def test_no_function_is_over_80_lines(module, path):
+    long = [f"{path.name}:{line} {name}: {n} lines"
+            for name, line, n in _function_lengths(path) if n > MAX_FUNCTION_LINES]
+    assert not long, "\n".join(long)
+
+
+def test_no_module_is_over_600_lines():
+    long = [f"{m}: {n}" for m, p in ALL_MODULES
+            if (n := len(p.read_text().splitlines())) > MAX_MODULE_LINES]
+    assert not long, long
+
+
+def test_the_checker_sees_a_long_function(tmp_path):
+    fake = tmp_path / "long.py"
+    body = "".join(f"    x{i} = {i}\n" for i in range(MAX_FUNCTION_LINES))
+    doc = '    """A docstring is not counted.\n\n    However long.\n    """\n'
+    fake.write_text(f"def ok(a,\n       b):\n{doc}{body}\n"
+                    f"def long():\n    x = 0\n{body}")
+    lengths = {name: n for name, _, n in _function_lengths(fake)}
+    assert lengths == {"ok": MAX_FUNCTION_LINES, "long": MAX_FUNCTION_LINES + 1}
