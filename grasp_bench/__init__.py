@@ -1,7 +1,8 @@
 """grasp_bench: reproducible datasets, baselines and scoring for 6-DoF grasping of familiar objects.
 
 The package is imported lazily: importing ``grasp_bench`` loads no heavy dependency, so the
-command line starts instantly. Each stage lives in its own module (see ``DESIGN.md``).
+command line starts instantly. Each stage of the pipeline is a subpackage
+(``docs/ARCHITECTURE.md``); ``grasp_bench.api`` is the declared public API.
 """
 
 from __future__ import annotations

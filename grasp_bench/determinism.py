@@ -5,15 +5,12 @@ numpy chooses SIMD loops at import, by what the CPU offers (AVX2, AVX-512, ...),
 them round differently in the last bit (its AVX-512 ``sin``, ``exp`` and ``log`` are SVML's,
 not libm's). A dataset made on an AVX-512 machine then differs from one made on an AVX2
 machine. OpenBLAS (numpy's and scipy's) likewise picks its kernels by CPU, and its matrix
-products round by the kernel. Measured here, ``small`` 0.5.0 came out with four different
-content hashes: under numpy's full dispatch, without its AVX-512 loops, with OpenBLAS' oldest
-kernels, and on the machine that first made it. So grasp_bench turns numpy's dispatched loops
-off and names OpenBLAS' kernels (Nehalem: SSE4.2, what numpy's X86_V2 baseline assumes) and
+products round by the kernel: one dataset came out with four content hashes this way
+(``docs/stages/data.md``, "Same bytes on any machine"). So grasp_bench turns numpy's
+dispatched loops off and names OpenBLAS' kernels (Nehalem: SSE4.2, what numpy's X86_V2 baseline assumes) and
 its threads (one) before numpy is imported (``pin``, from ``grasp_bench/__init__``), and
-every job checks that where it runs (``require_pinned``, from data/runner). Measured, it
-costs nothing: the thesis preset generates in 797 s pinned and 785 s not, the labeller and
-the captures run as fast (benchmarks/generate_speed.py, labeller_speed.py, capture_speed.py).
-Libraries with their own dispatch that the pipeline uses
+every job checks that where it runs (``require_pinned``, from data/runner). It costs no
+measurable time (the same page). Libraries with their own dispatch that the pipeline uses
 (Open3D's Embree, with AVX and AVX2 kernels only; Bullet and FCL, compiled without dispatch)
 give the same bits on every AVX2 machine.
 

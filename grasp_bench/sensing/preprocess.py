@@ -104,10 +104,9 @@ def remove_plane(points: np.ndarray, cfg: PreprocessConfig, rng: np.random.Gener
     """Mask of the points that are not the table, and the table plane.
 
     The table is the dominant plane; a point is the table if it lies within plane_threshold
-    of it or beyond it (seen from the camera). Measured over the catalogue (one capture each):
-    at 6 mm the table cut takes the lowest 6 mm of every object with it; at 4 mm, followed by
-    density_filter, as many captures reach 800 points and under 0.2 % of the kept points lie
-    more than 10 mm from the true surface.
+    of it or beyond it (seen from the camera). A thinner cut keeps objects' lowest
+    millimetres, and density_filter removes the salt noise it leaves (the threshold's
+    measurement: ``docs/stages/sensing.md``).
     """
     plane = fit_plane(points, cfg, rng, toward=camera_position)
     signed = plane_distances(np.ascontiguousarray(points, dtype=np.float64), plane)
