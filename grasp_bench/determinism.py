@@ -7,12 +7,12 @@ not libm's). A dataset made on an AVX-512 machine then differs from one made on 
 machine. OpenBLAS (numpy's and scipy's) likewise picks its kernels by CPU, and its matrix
 products round by the kernel: one dataset came out with four content hashes this way
 (``docs/stages/data.md``, "Same bytes on any machine"). So grasp_bench turns numpy's
-dispatched loops off and names OpenBLAS' kernels (Nehalem: SSE4.2, what numpy's X86_V2 baseline assumes) and
-its threads (one) before numpy is imported (``pin``, from ``grasp_bench/__init__``), and
-every job checks that where it runs (``require_pinned``, from data/runner). It costs no
-measurable time (the same page). Libraries with their own dispatch that the pipeline uses
-(Open3D's Embree, with AVX and AVX2 kernels only; Bullet and FCL, compiled without dispatch)
-give the same bits on every AVX2 machine.
+dispatched loops off and names OpenBLAS' kernels (Nehalem: SSE4.2, what numpy's X86_V2
+baseline assumes) and its threads (one) before numpy is imported (``pin``, from
+``grasp_bench/__init__``), and every job checks that where it runs (``require_pinned``, from
+data/runner). It costs no measurable time (the same page). Libraries with their own dispatch
+that the pipeline uses (Open3D's Embree, with AVX and AVX2 kernels only; Bullet and FCL,
+compiled without dispatch) give the same bits on every AVX2 machine.
 
 Only this module's standard-library imports run at ``import grasp_bench``.
 """
