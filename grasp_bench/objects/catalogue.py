@@ -159,7 +159,7 @@ class Catalogue:
         if not path.exists():
             raise ConfigError(
                 f"{root}: no catalogue here (missing manifest.json); build one with "
-                "'grasp-bench objects build --out DIR' or pass --catalogue DIR"
+                "'grasp-bench objects build --out-dir DIR' or pass --catalogue DIR"
             )
         data = load_json(path, "catalogue manifest")
         if not isinstance(data.get("objects", []), list):
@@ -283,7 +283,9 @@ def sample_parameters(ranges: Mapping[str, tuple[float, float]], rng: np.random.
 
 
 @dataclass(frozen=True)
-class _Job:
+class BuildJob:
+    """One object a recipe makes: its name, template, set, seed and sampled parameters."""
+
     name: str
     template: str
     set: str
@@ -293,7 +295,7 @@ class _Job:
     cfg: CatalogueConfig
 
 
-def plan(cfg: CatalogueConfig) -> list[_Job]:
+def plan(cfg: CatalogueConfig) -> list[BuildJob]:
     """The objects a recipe makes, in manifest order, with their sampled parameters."""
     from grasp_bench.objects.shapes import TEMPLATES
 
@@ -307,7 +309,7 @@ def plan(cfg: CatalogueConfig) -> list[_Job]:
             density = cfg.template_densities.get(t.name, cfg.densities.get(t.class_name))
             if density is None:
                 raise ConfigError(f"recipe has no density for class {t.class_name!r}")
-            jobs.append(_Job(name, t.name, "novel" if t.novel else "catalogue",
+            jobs.append(BuildJob(name, t.name, "novel" if t.novel else "catalogue",
                              int(ss.spawn_key[0]), params, float(density), cfg))
     names = [j.name for j in jobs]
     dupes = sorted({n for n in names if names.count(n) > 1})
@@ -317,15 +319,19 @@ def plan(cfg: CatalogueConfig) -> list[_Job]:
 
 
 @dataclass(frozen=True)
-class _Built:
+class BuiltObject:
+    """A finished object: its manifest row and the bytes of its two files (the true mesh as
+    binary PLY, the convex decomposition as OBJ text), not yet written."""
+
     entry: ObjectEntry
     mesh_bytes: bytes
     collision_text: str
 
 
-def _finish(mesh: trimesh.Trimesh, *, name: str, class_name: str, set_name: str, template: str,
-            parameters: Mapping[str, float], seed: int, density: float,
-            cfg: CatalogueConfig, source: str, licence: str, shell: float = 0.0) -> _Built:
+def finish_object(mesh: trimesh.Trimesh, *, name: str, class_name: str, set_name: str,
+                  template: str, parameters: Mapping[str, float], seed: int, density: float,
+                  cfg: CatalogueConfig, source: str, licence: str, shell: float = 0.0
+                  ) -> BuiltObject:
     """Canonicalise a resting mesh, decompose it, and make its manifest row and file bytes;
     ``shell`` > 0 (m) makes it hollow, with walls that thick, for its mass properties."""
     from grasp_bench.objects import meshes
@@ -364,7 +370,7 @@ def _finish(mesh: trimesh.Trimesh, *, name: str, class_name: str, set_name: str,
         source=source,
         shell=shell,
     )
-    return _Built(entry, data, text)
+    return BuiltObject(entry, data, text)
 
 
 def _reload_ply(data: bytes) -> trimesh.Trimesh:
@@ -375,15 +381,15 @@ def _reload_ply(data: bytes) -> trimesh.Trimesh:
     return trimesh.load(io.BytesIO(data), file_type="ply", force="mesh", process=False)
 
 
-def _build_one(job: _Job) -> _Built:
+def _build_one(job: BuildJob) -> BuiltObject:
     from grasp_bench.objects import meshes, shapes
 
     t = shapes.TEMPLATES[job.template]
     mesh = meshes.manifold_to_trimesh(shapes.build(job.template, job.parameters))
-    return _finish(mesh, name=job.name, class_name=t.class_name, set_name=job.set,
-                   template=job.template, parameters=job.parameters, seed=job.seed_entropy,
-                   density=job.density, cfg=job.cfg, source=f"template:{job.template}",
-                   licence=job.cfg.licence)
+    return finish_object(mesh, name=job.name, class_name=t.class_name, set_name=job.set,
+                         template=job.template, parameters=job.parameters,
+                         seed=job.seed_entropy, density=job.density, cfg=job.cfg,
+                         source=f"template:{job.template}", licence=job.cfg.licence)
 
 
 def build_catalogue(cfg: CatalogueConfig, out: str | Path, *, workers: int = 1,
@@ -396,17 +402,17 @@ def build_catalogue(cfg: CatalogueConfig, out: str | Path, *, workers: int = 1,
     """
     out = Path(out)
     jobs = plan(cfg)
-    built: list[_Built] = []
+    built: list[BuiltObject] = []
     if workers > 1:
         with ProcessPoolExecutor(workers) as pool:
             built = list(progress(pool.map(_build_one, jobs), total=len(jobs),
                                   desc="building catalogue", unit="obj"))
     else:
         built = [_build_one(j) for j in progress(jobs, desc="building catalogue", unit="obj")]
-    return _write_catalogue(out, [b for b in built], cfg, recipe_text)
+    return write_catalogue(out, [b for b in built], cfg, recipe_text)
 
 
-def write_objects(root: Path, built: Sequence[_Built]) -> None:
+def write_objects(root: Path, built: Sequence[BuiltObject]) -> None:
     """Each built object's mesh and collision files into the catalogue folder ``root``."""
     from grasp_bench.files import write_atomic
 
@@ -423,9 +429,13 @@ def write_manifest(root: Path, meta: Mapping[str, Any], entries: Sequence[Object
     write_atomic(root / "manifest.json", json.dumps(doc, indent=1) + "\n")
 
 
-def _write_catalogue(out: Path, built: Sequence[_Built], cfg: CatalogueConfig | None,
-                     recipe_text: str | None, extra_meta: Mapping[str, Any] | None = None
-                     ) -> Catalogue:
+def write_catalogue(out: Path, built: Sequence[BuiltObject], cfg: CatalogueConfig | None,
+                    recipe_text: str | None, extra_meta: Mapping[str, Any] | None = None
+                    ) -> Catalogue:
+    """Write a new catalogue folder ``out``: every object's files, then ``manifest.json``
+    (with the recipe ``cfg`` and its hash when given, and ``extra_meta``), then
+    ``recipe.toml`` when ``recipe_text`` is given; files of objects no longer built are
+    removed."""
     from grasp_bench.files import write_atomic
 
     try:
@@ -477,6 +487,3 @@ def compare_manifests(built: Catalogue, reference: Catalogue) -> list[str]:
             lines.append(f"{e.name}: collision sha256 differs from the reference")
     lines.extend(f"{name}: in the reference but not rebuilt" for name in ref)
     return lines
-
-
-# --------------------------------------------------------------------------- importing

@@ -16,13 +16,13 @@ from grasp_bench.logs import progress
 from grasp_bench.objects.catalogue import (
     DEFAULT_CATALOGUE,
     NAME_PATTERN,
+    BuiltObject,
     Catalogue,
     CatalogueConfig,
-    _Built,
-    _finish,
-    _write_catalogue,
     check_name,
+    finish_object,
     load_recipe,
+    write_catalogue,
     write_manifest,
     write_objects,
 )
@@ -131,7 +131,7 @@ def read_import_manifest(path: str | Path) -> list[ImportSpec]:
 
 
 def _import_one(job: tuple[str, ImportSpec, str, float, CatalogueConfig]
-                ) -> tuple[_Built | None, str, tuple[str, ...], float, float]:
+                ) -> tuple[BuiltObject | None, str, tuple[str, ...], float, float]:
     """One mesh of an import: loaded, scaled, repaired, validated, rested, finished. Returns
     (the built object or None, why it was refused, the repair steps, how far they moved the
     surface (m), how far its resting pose tilts the file's up axis (degrees))."""
@@ -158,11 +158,11 @@ def _import_one(job: tuple[str, ImportSpec, str, float, CatalogueConfig]
         volume = mass_properties(mesh, spec.shell)[0]  # the walls' volume when hollow
         density = (spec.mass / volume if spec.mass
                    else spec.density or cfg.densities.get(spec.class_name) or 500.0)
-        b = _finish(mesh, name=name, class_name=spec.class_name, set_name="imported",
-                    template="imported", parameters={"scale": scale * spec.scale},
-                    seed=0, density=float(density), cfg=cfg,
-                    source=f"file:{spec.file}", licence="as the source file",
-                    shell=spec.shell)
+        b = finish_object(mesh, name=name, class_name=spec.class_name, set_name="imported",
+                          template="imported", parameters={"scale": scale * spec.scale},
+                          seed=0, density=float(density), cfg=cfg,
+                          source=f"file:{spec.file}", licence="as the source file",
+                          shell=spec.shell)
     except BadMeshError as exc:
         return None, str(exc), (), 0.0, 0.0
     return b, "", fixed.steps, fixed.hausdorff, meshes.up_axis_change(rest)
@@ -204,7 +204,7 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
         # Densities and friction of the published recipe, so imports weigh like its objects.
         recipe = DEFAULT_CATALOGUE / "recipe.toml"
         cfg = load_recipe(recipe) if recipe.exists() else CatalogueConfig()
-    built: list[_Built] = []
+    built: list[BuiltObject] = []
     files: list[str] = []
     failures: list[tuple[str, str]] = []
     repairs: list[tuple[str, tuple[str, ...], float]] = []
@@ -247,14 +247,14 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
     if base is not None:
         cat = _extend_catalogue(base, built, str(folder))
     else:
-        cat = _write_catalogue(out, built, None, None,
-                               extra_meta={"name": f"imported:{folder.name}",
-                                           "imported_from": str(folder)})
+        cat = write_catalogue(out, built, None, None,
+                              extra_meta={"name": f"imported:{folder.name}",
+                                          "imported_from": str(folder)})
     return ImportReport(cat, tuple(failures), tuple(repairs), tuple(turned),
                         tuple(b.entry.name for b in built), tuple(files))
 
 
-def _extend_catalogue(base: Catalogue, built: Sequence[_Built], source: str) -> Catalogue:
+def _extend_catalogue(base: Catalogue, built: Sequence[BuiltObject], source: str) -> Catalogue:
     """Add imported objects to the catalogue ``base``: their files written, then its
     manifest rewritten with the old rows and the new (the objects' sha256 with them), the
     import recorded in ``imports``. Objects already there are left as they are."""
