@@ -100,12 +100,12 @@ def run(catalogue: Catalogue, sample: list[Grasp], cfg: GraspTrialConfig) -> dic
 def main(dataset: str | None = None, n: int = 200, reference: bool = False) -> None:
     cat = Catalogue.load()
     sample = dataset_sample(dataset, cat, n) if dataset else captured_sample(cat, n)
-    from grasp_bench.simulation import feasibility as physics
+    from grasp_bench.simulation.feasibility import clear_object_models, object_model
 
-    physics._MODELS.clear()  # time the per-process cache a long run fills once
+    clear_object_models()  # time the per-process cache a long run fills once
     t0 = time.perf_counter()
     for name in sorted({g[0] for g in sample}):
-        physics._object_model(cat, name)
+        object_model(cat, name)
     load = time.perf_counter() - t0
     fast = run(cat, sample, GraspTrialConfig())
     out: dict[str, Any] = {

@@ -237,10 +237,11 @@ def _finger_corners(record):
 
 def test_trials_do_not_depend_on_what_ran_before(catalogue, can_on_table):
     from grasp_bench.simulation import trial as physics
+    from grasp_bench.simulation.rig import clear_worlds
 
     pose, v = can_on_table
     can = (catalogue, "can_01", pose, *_top_down(v))
-    physics._WORLDS.clear()  # a fresh world
+    clear_worlds()  # a fresh world
     first: list = []
     a = physics.grasp_trial(*can, trace=first)
     fork = _lying(catalogue, "fork_02")

@@ -9,12 +9,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from grasp_bench.config import require
+from grasp_bench.simulation.feasibility import lowest_corner, opening_width
+from grasp_bench.simulation.gripper import GripperConfig
+from grasp_bench.simulation.trial import GraspTrial, grasp_trial
+from grasp_bench.simulation.trial_config import GraspTrialConfig
+from grasp_bench.transforms import canonical, quat_multiply
 
 if TYPE_CHECKING:
     from grasp_bench.objects.catalogue import Catalogue
 
-from grasp_bench.simulation.feasibility import _lowest
-from grasp_bench.simulation.trial import GraspTrial, GraspTrialConfig, grasp_trial
+__all__ = ["RobustConfig", "RobustTrial", "perturbed_poses", "robust_trial"]
 
 
 @dataclass(frozen=True)
@@ -64,8 +68,6 @@ def perturbed_poses(position: np.ndarray, quaternion: np.ndarray, rng: np.random
     normals for the axes and (k - 1,) uniforms for the angles, so a Generator keyed by the
     grasp's identity gives the same poses on every machine.
     """
-    from grasp_bench.transforms import canonical, quat_multiply
-
     cfg = cfg if cfg is not None else RobustConfig()
     pos = np.asarray(position, dtype=np.float64)
     q = canonical(np.asarray(quaternion, dtype=np.float64))
@@ -107,16 +109,14 @@ def robust_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
         is as high as the grasp's own (or at the table top): the arm's error cannot push the
         gripper into the table, which stops it, as a guarded move would.
     """
-    from grasp_bench.simulation.gripper import GripperConfig
-
     g = gripper if gripper is not None else GripperConfig()
     cfg = cfg if cfg is not None else GraspTrialConfig()
     robust = robust if robust is not None else RobustConfig()
     positions, quats = perturbed_poses(position, quaternion, rng, robust)
-    open_w = min(float(width) + cfg.open_margin, g.max_width)
-    floor_z = max(_lowest(positions[0], quats[0], float(width), open_w, g), 0.0)
+    open_w = opening_width(width, g, cfg)
+    floor_z = max(lowest_corner(positions[0], quats[0], float(width), open_w, g), 0.0)
     for i in range(1, len(positions)):
-        low = _lowest(positions[i], quats[i], float(width), open_w, g)
+        low = lowest_corner(positions[i], quats[i], float(width), open_w, g)
         if low < 0.0:
             positions[i, 2] += floor_z - low
     trials = tuple(grasp_trial(catalogue, name, object_pose, positions[i], quats[i], width,
