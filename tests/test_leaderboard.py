@@ -13,11 +13,15 @@ from grasp_bench.cli import main
 from grasp_bench.errors import SchemaError
 from grasp_bench.scoring.evaluate import Evaluator
 from grasp_bench.scoring.leaderboard import (
+    HEADLINE_END,
+    HEADLINE_START,
     LEADERBOARD_DIR,
+    headline,
     load_entries,
     make_entry,
     render,
     validate_entry,
+    write_headline,
 )
 from grasp_bench.scoring.references import oracle_predictions
 
@@ -33,6 +37,49 @@ def test_committed_pages_are_generated_from_the_entries(tmp_path):
     for name in ("LEADERBOARD.md", "index.html"):
         assert (tmp_path / name).read_text() == (LEADERBOARD_DIR / name).read_text(), (
             f"leaderboard/{name} is stale or hand-edited: run `grasp-bench leaderboard`")
+
+
+def test_the_readme_headline_table_is_generated_from_the_entries():
+    readme = (LEADERBOARD_DIR.parent / "README.md").read_text(encoding="utf-8")
+    assert readme.count(HEADLINE_START) == 1 and readme.count(HEADLINE_END) == 1, (
+        "README.md has no headline block: put <!-- headline:start --> and "
+        "<!-- headline:end --> around its headline table")
+    block = readme.split(HEADLINE_START)[1].split(HEADLINE_END)[0]
+    assert block == "\n" + headline(LEADERBOARD_DIR / "entries"), (
+        "README.md's headline table is stale or hand-edited: regenerate it with "
+        "grasp_bench.scoring.leaderboard.write_headline")
+
+
+def test_the_headline_table_is_the_newest_thesis_version(tmp_path):
+    table = headline(LEADERBOARD_DIR / "entries")
+    newest = max(e["dataset"] for _, e in load_entries(LEADERBOARD_DIR / "entries")
+                 if e["dataset"].startswith("grasp_bench-thesis@") and not e["reported"])
+    assert newest.replace("@", " ") + ", split test" in table
+    lines = table.splitlines()
+    assert lines[0] == "| model | seeds | physics success | robust success | classification |"
+    models = [line.split(" | ")[0].removeprefix("| ") for line in lines[2:] if line]
+    assert [m.split(" (")[0] for m in models[:-1]] == [
+        "oracle", "per-point GraspCaps", "per-point ablated", "faithful GraspCaps",
+        "faithful ablated", "heuristic", "constant", "random"]
+    assert "[leaderboard/LEADERBOARD.md](leaderboard/LEADERBOARD.md)" in table
+    with pytest.raises(SchemaError, match="no measured entry on grasp_bench-none"):
+        headline(LEADERBOARD_DIR / "entries", dataset="grasp_bench-none")
+
+
+def test_the_headline_block_is_replaced_and_a_file_without_one_refused(tmp_path):
+    doc = tmp_path / "README.md"
+    doc.write_text(f"# x\n\nbefore\n{HEADLINE_START}\nold table\n{HEADLINE_END}\nafter\n")
+    assert write_headline(doc, LEADERBOARD_DIR / "entries") is True
+    text = doc.read_text()
+    assert text == (f"# x\n\nbefore\n{HEADLINE_START}\n{headline(LEADERBOARD_DIR / 'entries')}"
+                    f"{HEADLINE_END}\nafter\n")
+    assert write_headline(doc, LEADERBOARD_DIR / "entries") is False  # already current
+    for bad in ("no markers\n", f"{HEADLINE_END}\n{HEADLINE_START}\n",
+                f"{HEADLINE_START}\n{HEADLINE_START}\n{HEADLINE_END}\n"):
+        doc.write_text(bad)
+        with pytest.raises(SchemaError, match="no headline block; put one line"):
+            write_headline(doc, LEADERBOARD_DIR / "entries")
+        assert doc.read_text() == bad  # left as it was
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +113,9 @@ def test_entry_from_scores_and_the_cli(oracle_score, tmp_path):
     written = json.loads(next(entries.glob("*.json")).read_text())
     assert written["seeds"] == [0, 1] and written["parameters"] == 10
     table = (tmp_path / "lb" / "LEADERBOARD.md").read_text()
-    assert "| oracle | reference | 2 | 75.0 ± 35.4 % [" in table
+    # the deciding columns first (physics and robust success: none without physics), then
+    # classification, the seeds and the kind of row
+    assert "| oracle | - | - | 75.0 ± 35.4 % [" in table and "] | 2 | reference |" in table
     bad = CliRunner().invoke(main, ["leaderboard", "--entries", str(entries), "add",
                                     str(files[0]), "--seeds", "0,1", "--parameters", "10",
                                     "--command", "x"])

@@ -1,6 +1,7 @@
 """The leaderboard page in a real browser: headless Chromium loads the page generated from the
-committed entries, a script clicks column headings as a person would, and the test reads the
-rendered DOM back (rows per table, the order after each click, the text a reader sees)."""
+committed entries in a laptop-sized window, a script clicks column headings and switches as a
+person would, and the test reads the rendered DOM back (rows per table, the order after each
+click, the text a reader sees, how wide the tables are and how tall their rows)."""
 
 from __future__ import annotations
 
@@ -13,7 +14,14 @@ from pathlib import Path
 import pytest
 
 from grasp_bench.scoring.browser import rendered_dom, screenshot
-from grasp_bench.scoring.leaderboard import LEADERBOARD_DIR, groups, kind, load_entries, render
+from grasp_bench.scoring.leaderboard import (
+    LEADERBOARD_DIR,
+    groups,
+    kind,
+    load_entries,
+    page_columns,
+    render,
+)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -48,6 +56,40 @@ PROBE = """
 """
 
 
+# Measures each table as laid out in the window: its width against the viewport's, the
+# headings shown before and after its switch is turned, and each reported row's height against
+# one line of its text (the model's name) and the cell's padding.
+LAYOUT = """
+<script>
+(function () {
+  function shown(table) {
+    return Array.prototype.filter.call(table.querySelectorAll('thead th'), function (th) {
+      return th.offsetWidth > 0; }).map(function (th) { return th.textContent; });
+  }
+  var result = {viewport: document.documentElement.clientWidth,
+                page: document.documentElement.scrollWidth, tables: []};
+  document.querySelectorAll('table.board').forEach(function (table) {
+    var t = {right: table.getBoundingClientRect().right, before: shown(table), reported: []};
+    table.querySelectorAll('tr.reported').forEach(function (tr) {
+      var cell = tr.cells[0], style = getComputedStyle(cell), range = document.createRange();
+      range.selectNodeContents(cell);
+      t.reported.push({row: tr.getBoundingClientRect().height,
+                       line: range.getBoundingClientRect().height,
+                       padding: parseFloat(style.paddingTop) + parseFloat(style.paddingBottom)});
+    });
+    table.parentNode.querySelector('input.more').click();
+    t.after = shown(table);
+    result.tables.push(t);
+  });
+  var pre = document.createElement('pre');
+  pre.id = 'probe';
+  pre.textContent = JSON.stringify(result);
+  document.body.appendChild(pre);
+})();
+</script>
+"""
+
+
 class _Probe(HTMLParser):
     def __init__(self) -> None:
         super().__init__()
@@ -74,10 +116,10 @@ def board(tmp_path_factory):
     return root / "leaderboard"
 
 
-def _probe(board: Path, column: int) -> dict:
+def _probe(board: Path, column: int, script: str = PROBE) -> dict:
     page = (board / "index.html").read_text()
     probe = board / "probe.html"
-    probe.write_text(page.replace("</body>", PROBE.replace("COL", str(column)) + "</body>"))
+    probe.write_text(page.replace("</body>", script.replace("COL", str(column)) + "</body>"))
     parser = _Probe()
     parser.feed(rendered_dom(probe))
     assert parser.text, "the probe script did not run in the browser"
@@ -85,9 +127,7 @@ def _probe(board: Path, column: int) -> dict:
 
 
 def test_the_page_sorts_by_a_click_and_keeps_reference_rows_apart(board):
-    from grasp_bench.scoring.leaderboard import METRICS
-
-    column = 2 + [k for k, _, _ in METRICS].index("physics_success")
+    column = [c.label for c in page_columns()].index("physics success")
     seen = _probe(board, column)
     tables = groups(load_entries(board / "entries"))
     assert [t["title"] for t in seen["tables"]] == [
@@ -129,11 +169,28 @@ def test_the_page_shows_no_raw_markdown_and_names_each_dataset(board):
                                              for _, e in load_entries(board / "entries"))
 
 
+def test_the_tables_fit_a_laptop_screen_and_reported_rows_are_one_line(board):
+    seen = _probe(board, 0, LAYOUT)
+    assert seen["viewport"] == 1366 and seen["page"] <= seen["viewport"]  # no sideways scroll
+    columns = page_columns()
+    main = [c.label for c in columns if c.main]
+    assert main[1:4] == ["physics success", "robust success", "classification"]
+    assert seen["tables"] and any(t["reported"] for t in seen["tables"])
+    for t in seen["tables"]:
+        assert t["right"] <= seen["viewport"], t
+        assert t["before"] == main  # the deciding columns first, the rest behind the switch
+        assert t["after"] == [c.label for c in columns]
+        for row in t["reported"]:
+            assert row["line"] > 0 and row["row"] <= row["padding"] + 1.5 * row["line"] + 2, row
+
+
 def test_a_screenshot_of_the_page(board, tmp_path):
-    png = screenshot(board / "index.html", tmp_path / "leaderboard.png", 1600, 1200)
+    png = screenshot(board / "index.html", tmp_path / "leaderboard.png", 1440, 900)
     from PIL import Image
 
     with Image.open(png) as im:
-        assert im.size == (1600, 1200)
-        colours = len(set(im.convert("RGB").resize((160, 120)).getdata()))
+        assert im.size == (1440, 900)
+        colours = len(im.convert("RGB").resize((144, 90)).getcolors(144 * 90) or [])
     assert colours > 20  # a page was drawn, not a blank frame
+    with Image.open(ROOT / "docs" / "leaderboard.png") as im:
+        assert im.size == (1440, 900)  # the committed picture is a laptop's screen

@@ -33,14 +33,19 @@ def _run(page: Path, *args: str, timeout: float = 60.0) -> subprocess.CompletedP
             capture_output=True, text=True, timeout=timeout, check=True)
 
 
-def rendered_dom(page: str | Path, budget_ms: int = 5000) -> str:
-    """The page's DOM as serialised HTML once it has loaded and its scripts have run."""
-    return _run(Path(page), f"--virtual-time-budget={budget_ms}", "--dump-dom").stdout
+def rendered_dom(page: str | Path, budget_ms: int = 5000, width: int = 1366,
+                 height: int = 768) -> str:
+    """The page's DOM as serialised HTML once it has loaded and its scripts have run, laid
+    out in a ``width`` x ``height`` pixel window (a laptop's screen by default), so that a
+    script of the page can measure what a reader would see."""
+    return _run(Path(page), f"--window-size={width},{height}",
+                f"--virtual-time-budget={budget_ms}", "--dump-dom").stdout
 
 
-def screenshot(page: str | Path, png: str | Path, width: int = 1600, height: int = 1200
+def screenshot(page: str | Path, png: str | Path, width: int = 1440, height: int = 900
                ) -> Path:
-    """A PNG of the page's first ``width`` x ``height`` pixels."""
+    """A PNG of the page's first ``width`` x ``height`` pixels (a laptop's screen by
+    default, as ``docs/leaderboard.png`` shows it)."""
     png = Path(png).resolve()
     png.parent.mkdir(parents=True, exist_ok=True)
     _run(Path(page), f"--window-size={width},{height}", f"--screenshot={png}")

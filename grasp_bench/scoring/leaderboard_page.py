@@ -1,43 +1,111 @@
 """The leaderboard as one self-contained HTML page (``leaderboard/index.html``): no build step,
 no network, its style and its sorting script inline.
 
-One table per dataset and split, under the dataset's name, version and content hash. Its rows
-come in three bodies that sorting never mixes: the models, the reference rows (oracle,
-heuristic, constant, random) and the thesis' reported rows. A click on a column heading sorts
-each body by that column (the better end first, again for the other way); rates carry their
-95 % interval as a bar beside the number; every measured row links to its entry's JSON and to
-its committed plots (an entry's optional ``plots``, paths from the page's folder).
+This module only draws: ``scoring/leaderboard.py`` decides what the page says (which columns,
+in which order, each cell's text) and hands it over as the small records below, so that the
+page knows nothing of entries.
+
+One table per dataset and split, under the dataset's name, version and content hash. The
+deciding columns come first (physics and robust success with their 95 % intervals, then
+classification); the other metrics are columns a per-table switch shows, so that the table a
+reader first sees fits a 1366-pixel laptop screen. Its rows come in three bodies that sorting
+never mixes: the models, the reference rows (oracle, heuristic, constant, random) and the
+thesis' reported rows. A click on a column heading sorts each body by that column (the better
+end first, again for the other way); rates carry their interval as a bar beside the number;
+every measured row links to its entry's JSON and to its committed plots.
 """
 
 from __future__ import annotations
 
 import html
 import re
-from pathlib import Path
-from typing import Any
+from collections.abc import Sequence
+from dataclasses import dataclass
 
-from grasp_bench.scoring.leaderboard import INTRO, METRICS, cell_parts, kind, label, provenance
-
-#: Which end of each metric is better (for the first click on its heading).
-LOWER_IS_BETTER = frozenset({"rotation_error_deg"})
-
-_BODIES = (
+#: The bodies of a table, in order, with the title row each shows above its rows.
+BODIES = (
     ("model", None),
     ("reference", "References: oracle (the labels), heuristic (a top-down rule), constant "
-                  "and random predictions"),
+                  "and random"),
     ("reported", "Reported by the GraspCaps thesis on its own Gazebo data (not comparable "
                  "bit for bit)"),
 )
 
+
+@dataclass(frozen=True)
+class Column:
+    """A column heading: its label, whether it is shown before the switch is turned (main),
+    whether it sorts as text, which end of it is better, and a CSS class for its cells."""
+
+    label: str
+    main: bool = True
+    text: bool = False
+    lower_is_better: bool = False
+    css: str = ""
+
+
+@dataclass(frozen=True)
+class Link:
+    """A link in a row's entry cell: its CSS class, target (from the page's folder), title
+    and text."""
+
+    kind: str
+    href: str
+    title: str
+    text: str
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One cell as shown: its value (with unit), "± sd" or None, "[low, high]" or None, the
+    interval bar as (low, high, mean) in percent or None, the value sorting uses ('' for
+    none: such a row sorts last), and links (the entry cell)."""
+
+    value: str
+    sort: str = ""
+    sd: str | None = None
+    interval: str | None = None
+    bar: tuple[float, float, float] | None = None
+    links: tuple[Link, ...] = ()
+
+
+@dataclass(frozen=True)
+class Row:
+    """One row: its body (model, reference or reported) and one cell per column."""
+
+    body: str
+    cells: tuple[Cell, ...]
+
+
+@dataclass(frozen=True)
+class Table:
+    """One dataset's split: its anchor, dataset name, version, split, content hashes (none
+    for a table of reported rows), the provenance line (Markdown `code` allowed) and rows."""
+
+    anchor: str
+    name: str
+    version: str
+    split: str
+    hashes: tuple[str, ...]
+    provenance: str
+    rows: tuple[Row, ...]
+
+
 _STYLE = """
-body{font-family:system-ui,sans-serif;margin:1.5em 2em;color:#222;max-width:110em}
-h1{margin-bottom:.2em}p.intro{max-width:60em;line-height:1.45;color:#444}
-section{margin:2em 0}h2{margin:.2em 0}.hash{color:#555;margin:.2em 0 .6em}
-.provenance{margin:.2em 0 .6em}.not-reproducible{color:#a33}
+body{font-family:system-ui,sans-serif;margin:1em 1.5em;color:#222}
+h1{margin:0 0 .2em}p.lede{margin:.2em 0;color:#444}
+details.intro{max-width:60em;color:#444;line-height:1.45;margin:.2em 0}
+details.intro summary{cursor:pointer;color:#1d4f80}
+nav{margin:.4em 0}nav a{margin-right:1.2em;white-space:nowrap}
+section{margin:1.2em 0 2em}h2{margin:.2em 0;font-size:1.3em}
+.hash,.provenance{margin:.15em 0;font-size:.92em}.hash{color:#555}.not-reproducible{color:#a33}
 code{font-family:ui-monospace,monospace;font-size:.92em;background:#f2f2f2;padding:0 .2em}
+label.more{display:inline-block;margin:.3em 0 .4em;font-size:.92em;cursor:pointer}
+input.more:not(:checked)~table .extra{display:none}
 table{border-collapse:collapse;font-size:.9em}
-th,td{border-bottom:1px solid #ddd;padding:.35em .6em;text-align:right;vertical-align:top}
-th:first-child,td:first-child{text-align:left;white-space:nowrap}
+th,td{border-bottom:1px solid #ddd;padding:.3em .6em;text-align:right;vertical-align:top;
+white-space:nowrap}
+th:first-child,td:first-child,.src{text-align:left}
 thead th{position:sticky;top:0;background:#fafafa;cursor:pointer;user-select:none;
 border-bottom:2px solid #999}
 thead th[aria-sort=descending]::after{content:" \\25BC"}
@@ -45,8 +113,7 @@ thead th[aria-sort=ascending]::after{content:" \\25B2"}
 tr.group th{text-align:left;background:#eef3f8;font-weight:600;cursor:default;
 border-top:2px solid #999}
 tbody.reference td{background:#f7f7f7}tbody.reported td{color:#666;font-style:italic}
-td{white-space:nowrap}.sd{color:#666}.ci{display:block;color:#777;font-size:.85em}
-nav ul{margin:.3em 0;padding-left:1.2em}td.src{white-space:normal;max-width:14em}
+.sd{color:#666}.ci{color:#777;font-size:.85em;margin-left:.4em}
 .bar{display:block;position:relative;height:4px;background:#e4e4e4;margin-top:3px;
 min-width:6em}.bar .range{position:absolute;top:0;height:4px;background:#6a9fd4}
 .bar .mean{position:absolute;top:-2px;width:2px;height:8px;background:#1d4f80}
@@ -83,95 +150,109 @@ document.querySelectorAll('table.board').forEach(function (table) {
 """
 
 
-def _inline(text: str) -> str:
-    """Escaped text with Markdown `code` as <code> (the only markup INTRO uses)."""
+def inline(text: str) -> str:
+    """Escaped text with Markdown `code` as <code> (the only markup the page's texts use)."""
     parts = re.split(r"`([^`]+)`", text)
     return "".join(f"<code>{html.escape(p)}</code>" if i % 2 else html.escape(p)
                    for i, p in enumerate(parts))
 
 
-def _metric_cell(metric: dict[str, Any] | None, rate: bool) -> str:
-    if metric is None:
-        return '<td class="none" data-value="">-</td>'
-    value, sd, interval = cell_parts(metric, rate)
-    text = value + (f'<span class="sd"> {sd}</span>' if sd else "")
-    if interval:
-        text += f'<span class="ci">{interval}</span>'
-        if rate:
-            lo, hi, mean = (max(0.0, min(100.0, 100 * v)) for v in (*metric["ci95"],
-                                                                     metric["mean"]))
-            text += (f'<span class="bar" title="95 % interval"><span class="range" '
-                     f'style="left:{lo:.1f}%;width:{max(hi - lo, 0.5):.1f}%"></span><span '
-                     f'class="mean" style="left:{mean:.1f}%"></span></span>')
-    return f'<td data-value="{metric["mean"]}">{text}</td>'
+def _classes(*names: str) -> str:
+    """A class attribute of the names given ('' where all are empty)."""
+    names = tuple(n for n in names if n)
+    return f' class="{" ".join(names)}"' if names else ""
 
 
-def _links(path: Path, entry: dict[str, Any]) -> str:
-    if entry["reported"]:
-        return html.escape(entry["source"])
-    where = f"{path.parent.name}/{path.name}"  # the page lies beside its entries folder
-    links = [f'<a class="json" href="{html.escape(where)}" title="{html.escape(path.name)}">'
-             "JSON</a>"]
-    for plot in entry.get("plots", []):  # committed plots (tests check they are there)
-        links.append(f'<a class="plot" href="{html.escape(plot)}" title="'
-                         f'{html.escape(Path(plot).name)}">plot</a>')
-    return " ".join(links)
+def _cell(cell: Cell, column: Column) -> str:
+    attrs = _classes(column.css, "" if column.main else "extra",
+                     "none" if cell.value == "-" and not cell.links else "")
+    if cell.links:
+        text = " ".join(f'<a class="{html.escape(a.kind)}" href="{html.escape(a.href)}" '
+                        f'title="{html.escape(a.title)}">{html.escape(a.text)}</a>'
+                        for a in cell.links)
+    else:
+        text = html.escape(cell.value)
+    if cell.sd:
+        text += f'<span class="sd"> {html.escape(cell.sd)}</span>'
+    if cell.interval:
+        text += f'<span class="ci">{html.escape(cell.interval)}</span>'
+    if cell.bar:
+        lo, hi, mean = (max(0.0, min(100.0, v)) for v in cell.bar)
+        text += (f'<span class="bar" title="95 % interval"><span class="range" '
+                 f'style="left:{lo:.1f}%;width:{max(hi - lo, 0.5):.1f}%"></span><span '
+                 f'class="mean" style="left:{mean:.1f}%"></span></span>')
+    return f'<td{attrs} data-value="{html.escape(cell.sort)}">{text}</td>'
 
 
-def page(tables: list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]) -> str:
-    """index.html for the tables of leaderboard.groups."""
-    head = ['<th data-type="text">model</th>', "<th>seeds</th>"]
-    head += [f'<th data-better="{"lower" if k in LOWER_IS_BETTER else "higher"}">'
-             f"{html.escape(name)}</th>" for k, name, _ in METRICS]
-    head += ["<th>parameters</th>", '<th data-type="text">entry</th>']
+def _heading(column: Column) -> str:
+    """A column's heading: text columns sort as text, the others by their better end."""
+    sort = ('data-type="text"' if column.text else
+            f'data-better="{"lower" if column.lower_is_better else "higher"}"')
+    return (f'<th{_classes(column.css, "" if column.main else "extra")} {sort}>'
+            f"{html.escape(column.label)}</th>")
+
+
+def _group_row(title: str, columns: Sequence[Column]) -> str:
+    """A body's title row: one heading cell per run of main or switched columns, so that
+    hiding the switched ones leaves the row as wide as the table; the title in the first."""
+    runs: list[tuple[bool, int]] = []
+    for column in columns:
+        if runs and runs[-1][0] == column.main:
+            runs[-1] = (column.main, runs[-1][1] + 1)
+        else:
+            runs.append((column.main, 1))
+    cells = [f'<th{_classes("" if main else "extra")} colspan="{n}">'
+             f'{html.escape(title) if k == 0 else ""}</th>' for k, (main, n) in enumerate(runs)]
+    return '<tr class="group">' + "".join(cells) + "</tr>"
+
+
+def _table(table: Table, columns: Sequence[Column]) -> list[str]:
+    """One dataset's section: its heading, hash, provenance, switch and table."""
+    out = [f'<section id="{table.anchor}">',
+           f'<h2><span class="dataset">{html.escape(table.name)}</span> '
+           f'<span class="version">{html.escape(table.version)}</span>, split '
+           f'<span class="split">{html.escape(table.split)}</span></h2>']
+    if table.hashes:
+        out.append('<p class="hash">content hash ' + ", ".join(
+            f"<code>{h}</code>" for h in table.hashes) + "</p>")
+        line = table.provenance
+        out.append(f'<p class="provenance {line.split(":")[0].replace(" ", "-")}">'
+                   f"{inline(line[0].upper() + line[1:])}</p>")
+    else:
+        out.append('<p class="hash">numbers reported on the thesis\' own data</p>')
+    switch = f"more-{table.anchor}"
+    hidden = ", ".join(c.label for c in columns if not c.main)
+    out += [f'<input type="checkbox" class="more" id="{switch}">'
+            f'<label class="more" for="{switch}"> show every metric: {html.escape(hidden)}</label>',
+            '<table class="board">',
+            "<thead><tr>" + "".join(_heading(c) for c in columns) + "</tr></thead>"]
+    for body, title in BODIES:
+        mine = [row for row in table.rows if row.body == body]
+        if not mine:
+            continue
+        out.append(f'<tbody class="{body}">')
+        if title:
+            out.append(_group_row(title, columns))
+        out += [f'<tr class="{body}">' + "".join(_cell(cell, column) for cell, column
+                                                 in zip(row.cells, columns, strict=True))
+                + "</tr>" for row in mine]
+        out.append("</tbody>")
+    return [*out, "</table>", "</section>"]
+
+
+def page(columns: Sequence[Column], tables: Sequence[Table], intro: str, lede: str) -> str:
+    """index.html: the lede (a sentence or two), the intro behind a summary, one link per table, then
+    the tables. Texts may hold Markdown `code`."""
     out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
            '<meta name="viewport" content="width=device-width, initial-scale=1">',
            "<title>grasp_bench leaderboard</title>", f"<style>{_STYLE}</style></head><body>",
-           "<h1>grasp_bench leaderboard</h1>", f'<p class="intro">{_inline(INTRO)}</p>']
-    def anchor(dataset: str, split: str) -> str:
-        return re.sub(r"[^A-Za-z0-9_.-]+", "-", f"{dataset}-{split}")
-
-    out.append("<nav><ul>" + "".join(
-        f'<li><a href="#{anchor(d, s)}">{html.escape(d.replace("@", " "))}, split '
-        f"{html.escape(s)}</a> ({len(rows)} rows)</li>" for d, s, rows in tables)
-        + "</ul></nav>")
-    for dataset, split, rows in tables:
-        name, _, version = dataset.partition("@")
-        hashes = sorted({e["content_hash"] for _, e in rows if not e["reported"]})
-        out += [f'<section id="{anchor(dataset, split)}">',
-                f'<h2><span class="dataset">{html.escape(name)}</span> '
-                f'<span class="version">{html.escape(version)}</span>, split '
-                f'<span class="split">{html.escape(split)}</span></h2>']
-        if hashes:
-            out.append('<p class="hash">content hash ' + ", ".join(
-                f"<code>{h}</code>" for h in hashes) + "</p>")
-            line = provenance(dataset, rows)
-            out.append(f'<p class="provenance {line.split(":")[0].replace(" ", "-")}">'
-                       f"{_inline(line[0].upper() + line[1:])}</p>")
-        else:
-            out.append('<p class="hash">numbers reported on the thesis\' own data</p>')
-        out += ['<table class="board">', "<thead><tr>" + "".join(head) + "</tr></thead>"]
-        for body, title in _BODIES:
-            mine = [(p, e) for p, e in rows if kind(e) == body]
-            if not mine:
-                continue
-            out.append(f'<tbody class="{body}">')
-            if title:
-                out.append(f'<tr class="group"><th colspan="{len(head)}">'
-                           f"{html.escape(title)}</th></tr>")
-            for path, e in mine:
-                seeds = "reported" if e["reported"] else str(len(e["seeds"]))
-                params = e.get("parameters") or 0
-                cells = [f'<td data-value="{html.escape(label(e))}">{html.escape(label(e))}'
-                         "</td>",
-                         f'<td data-value="{len(e.get("seeds") or [])}">{seeds}</td>']
-                cells += [_metric_cell(e["metrics"].get(k), r) for k, _, r in METRICS]
-                cells.append(f'<td data-value="{params}">{f"{params:,}" if params else "-"}'
-                             "</td>")
-                cells.append(f'<td class="src" data-value="{html.escape(path.name)}">'
-                             f"{_links(path, e)}</td>")
-                out.append(f'<tr class="{body}">' + "".join(cells) + "</tr>")
-            out.append("</tbody>")
-        out += ["</table>", "</section>"]
+           "<h1>grasp_bench leaderboard</h1>", f'<p class="lede">{inline(lede)}</p>',
+           f'<details class="intro"><summary>How each figure is measured</summary>'
+           f"<p>{inline(intro)}</p></details>"]
+    out.append("<nav>" + "".join(
+        f'<a href="#{t.anchor}">{html.escape(t.name)} {html.escape(t.version)}, '
+        f"{html.escape(t.split)}</a>" for t in tables) + "</nav>")
+    for table in tables:
+        out += _table(table, columns)
     out += [f"<script>{_SCRIPT}</script>", "</body></html>"]
     return "\n".join(out) + "\n"
