@@ -101,11 +101,6 @@ def contact_sheet(
     BadMeshError
         An item's mesh cannot be rendered; the message names the item.
     """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-    from matplotlib.font_manager import FontProperties
-    from matplotlib.transforms import IdentityTransform
-
     if len(items) == 0:
         raise GraspBenchError("nothing to draw: contact_sheet got an empty list of items")
     if columns < 1 or thumb_px < 8:
@@ -113,68 +108,139 @@ def contact_sheet(
             f"columns must be ≥ 1 and thumb_px ≥ 8; found columns={columns}, thumb_px={thumb_px}"
         )
     out, part = part_path(out)
-
     groups: dict[str, list[SheetItem]] = {}
     for item in items:
         groups.setdefault(item.group, []).append(item)
+    thumbs = _thumbnails(items, thumb_px)
+    layout = _SheetLayout.plan(groups, columns, thumb_px, title)
+    canvas, texts = _compose(groups, thumbs, layout, title)
+    agg = _draw(canvas, texts, layout)
+    try:
+        with open(part, "wb") as fh:
+            agg.print_png(fh)
+        return finish_part(part, out)
+    except OSError as exc:
+        part.unlink(missing_ok=True)
+        raise GraspBenchError(f"cannot write {out}: {exc.strerror or exc}") from None
 
+
+def _thumbnails(items: Sequence[SheetItem], thumb_px: int) -> dict[int, np.ndarray]:
+    """Each item's ``(thumb_px, thumb_px, 3)`` uint8 render, keyed by ``id(item)``."""
     thumbs = {}
-    for i, item in enumerate(items):
+    for item in items:
         try:
-            thumbs[i] = render_mesh(item.vertices, item.faces, size=(thumb_px, thumb_px))
+            thumbs[id(item)] = render_mesh(item.vertices, item.faces, size=(thumb_px, thumb_px))
         except BadMeshError as exc:
             raise BadMeshError(f"sheet item {item.name!r}: {exc}") from None
-    index = {id(item): i for i, item in enumerate(items)}
+    return thumbs
 
-    # Layout in pixels at 100 dpi (1 pt = 100/72 px); font sizes follow the thumbnail size.
-    dpi = 100.0
-    px = dpi / 72.0
-    name_pt = float(np.clip(thumb_px / 20.0, 6.0, 10.0))
-    cap_pt = name_pt - 1.5
-    head_pt, title_pt = name_pt + 4.0, name_pt + 7.0
-    margin = 24
-    gap = max(6, thumb_px // 14)
-    label_h = int(np.ceil(1.35 * px * (name_pt + cap_pt))) + 6
-    cell_w, cell_h = thumb_px + gap, thumb_px + label_h + gap
-    head_h = int(np.ceil(2.0 * px * head_pt))
-    group_gap = int(np.ceil(0.8 * head_h))
-    title_h = int(np.ceil(2.2 * px * title_pt)) if title else 0
-    ncols = min(columns, max(len(g) for g in groups.values()))
-    width = 2 * margin + ncols * cell_w - gap
-    height = 2 * margin + title_h - gap
-    for k, members in enumerate(groups.values()):
-        rows = -(-len(members) // columns)
-        height += (group_gap if k else 0) + head_h + rows * cell_h
 
-    canvas = np.full((height, width, 3), 255, dtype=np.uint8)
-    texts: list[tuple[float, float, str, float, str, str]] = []  # x, y_top, text, pt, weight, c
-    y = margin
+@dataclass(frozen=True)
+class _SheetLayout:
+    """Where everything of a contact sheet goes: sizes in pixels at 100 dpi (1 pt = 100/72
+    px), font sizes in points, all following the thumbnail size."""
+
+    thumb_px: int
+    columns: int
+    dpi: float
+    px: float
+    name_pt: float
+    cap_pt: float
+    head_pt: float
+    title_pt: float
+    margin: int
+    gap: int
+    cell_w: int
+    cell_h: int
+    head_h: int
+    group_gap: int
+    title_h: int
+    width: int
+    height: int
+
+    @classmethod
+    def plan(cls, groups: dict[str, list[SheetItem]], columns: int, thumb_px: int,
+             title: str) -> _SheetLayout:
+        """The layout of ``groups`` in rows of ``columns``, under ``title`` if any."""
+        dpi = 100.0
+        px = dpi / 72.0
+        name_pt = float(np.clip(thumb_px / 20.0, 6.0, 10.0))
+        cap_pt = name_pt - 1.5
+        head_pt, title_pt = name_pt + 4.0, name_pt + 7.0
+        margin = 24
+        gap = max(6, thumb_px // 14)
+        label_h = int(np.ceil(1.35 * px * (name_pt + cap_pt))) + 6
+        cell_w, cell_h = thumb_px + gap, thumb_px + label_h + gap
+        head_h = int(np.ceil(2.0 * px * head_pt))
+        group_gap = int(np.ceil(0.8 * head_h))
+        title_h = int(np.ceil(2.2 * px * title_pt)) if title else 0
+        ncols = min(columns, max(len(g) for g in groups.values()))
+        width = 2 * margin + ncols * cell_w - gap
+        height = 2 * margin + title_h - gap
+        for k, members in enumerate(groups.values()):
+            rows = -(-len(members) // columns)
+            height += (group_gap if k else 0) + head_h + rows * cell_h
+        return cls(thumb_px, columns, dpi, px, name_pt, cap_pt, head_pt, title_pt, margin, gap,
+                   cell_w, cell_h, head_h, group_gap, title_h, width, height)
+
+
+#: One label of a sheet: x, y of its top (pixels from the top left), text, size (pt),
+#: weight, colour.
+_Text = tuple[float, float, str, float, str, str]
+
+
+def _compose(groups: dict[str, list[SheetItem]], thumbs: dict[int, np.ndarray],
+             layout: _SheetLayout, title: str) -> tuple[np.ndarray, list[_Text]]:
+    """The sheet's pixels ``(height, width, 3)`` uint8 (thumbnails, frames, rules) and its
+    labels, block after block."""
+    lay = layout
+    canvas = np.full((lay.height, lay.width, 3), 255, dtype=np.uint8)
+    texts: list[_Text] = []
+    y = lay.margin
     if title:
-        texts.append((margin, y, title, title_pt, "bold", "#111111"))
-        y += title_h
-    frame = np.array([222, 222, 222], dtype=np.uint8)
+        texts.append((lay.margin, y, title, lay.title_pt, "bold", "#111111"))
+        y += lay.title_h
     for k, (group, members) in enumerate(groups.items()):
-        y += group_gap if k else 0
-        texts.append((margin, y, f"{group}  ({len(members)})", head_pt, "bold", "#111111"))
-        rule_y = y + head_h - 6
-        canvas[rule_y, margin : width - margin] = (190, 190, 190)
-        y += head_h
+        y += lay.group_gap if k else 0
+        texts.append((lay.margin, y, f"{group}  ({len(members)})", lay.head_pt, "bold",
+                      "#111111"))
+        rule_y = y + lay.head_h - 6
+        canvas[rule_y, lay.margin : lay.width - lay.margin] = (190, 190, 190)
+        y += lay.head_h
         for j, item in enumerate(members):
-            r, c = divmod(j, columns)
-            x0, y0 = margin + c * cell_w, y + r * cell_h
-            canvas[y0 : y0 + thumb_px, x0 : x0 + thumb_px] = thumbs[index[id(item)]]
-            # A faint frame shows the thumbnail's extent against the white page.
-            canvas[y0, x0 : x0 + thumb_px] = frame
-            canvas[y0 + thumb_px - 1, x0 : x0 + thumb_px] = frame
-            canvas[y0 : y0 + thumb_px, x0] = frame
-            canvas[y0 : y0 + thumb_px, x0 + thumb_px - 1] = frame
-            ty: float = y0 + thumb_px + 3
-            texts.append((x0, ty, item.name, name_pt, "normal", "#111111"))
+            r, c = divmod(j, lay.columns)
+            x0, y0 = lay.margin + c * lay.cell_w, y + r * lay.cell_h
+            _paste_thumbnail(canvas, thumbs[id(item)], x0, y0)
+            ty: float = y0 + lay.thumb_px + 3
+            texts.append((x0, ty, item.name, lay.name_pt, "normal", "#111111"))
             if item.caption:
-                cy = ty + 1.35 * px * name_pt
-                texts.append((x0, cy, item.caption, cap_pt, "normal", "#666666"))
-        y += -(-len(members) // columns) * cell_h
+                cy = ty + 1.35 * lay.px * lay.name_pt
+                texts.append((x0, cy, item.caption, lay.cap_pt, "normal", "#666666"))
+        y += -(-len(members) // lay.columns) * lay.cell_h
+    return canvas, texts
 
+
+def _paste_thumbnail(canvas: np.ndarray, thumb: np.ndarray, x0: int, y0: int) -> None:
+    """Put ``thumb`` on ``canvas`` with its top left corner at pixel (x0, y0), framed."""
+    n = thumb.shape[0]
+    frame = np.array([222, 222, 222], dtype=np.uint8)
+    canvas[y0 : y0 + n, x0 : x0 + n] = thumb
+    # A faint frame shows the thumbnail's extent against the white page.
+    canvas[y0, x0 : x0 + n] = frame
+    canvas[y0 + n - 1, x0 : x0 + n] = frame
+    canvas[y0 : y0 + n, x0] = frame
+    canvas[y0 : y0 + n, x0 + n - 1] = frame
+
+
+def _draw(canvas: np.ndarray, texts: Sequence[_Text], layout: _SheetLayout) -> Any:
+    """A matplotlib Agg canvas with ``canvas`` at exact pixels and every label over it,
+    shortened to fit (no pyplot, no display)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+    from matplotlib.font_manager import FontProperties
+    from matplotlib.transforms import IdentityTransform
+
+    width, height, dpi = layout.width, layout.height, layout.dpi
     fig = Figure(figsize=(width / dpi, height / dpi), dpi=dpi, facecolor="white")
     agg = FigureCanvasAgg(fig)
     renderer = agg.get_renderer()
@@ -186,19 +252,13 @@ def contact_sheet(
             return renderer.get_text_width_height_descent(s, prop, ismath=False)[0]
 
         # Headings may use the whole width; labels only their thumbnail's.
-        limit = width - margin - x if weight == "bold" else thumb_px
+        limit = width - layout.margin - x if weight == "bold" else layout.thumb_px
         # Display coordinates put the origin at the bottom left, hence height - y.
         fig.text(
             x, height - ty, _fit(text, limit, measure), fontproperties=prop, color=colour,
             va="top", ha="left", transform=IdentityTransform(), parse_math=False,
         )
-    try:
-        with open(part, "wb") as fh:
-            agg.print_png(fh)
-        return finish_part(part, out)
-    except OSError as exc:
-        part.unlink(missing_ok=True)
-        raise GraspBenchError(f"cannot write {out}: {exc.strerror or exc}") from None
+    return agg
 
 
 #: Colours of the capture picture by mesh id: table, object, basket (linear RGB).
