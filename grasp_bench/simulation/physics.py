@@ -30,9 +30,8 @@ from grasp_bench.transforms import (
 if TYPE_CHECKING:
     from grasp_bench.objects.catalogue import Catalogue, ObjectEntry
 
-#: Simulation step (s). Measured on a 10 x 6 x 4 cm box dropped from 3 cm (5 seeds): at
-#: pybullet's default 1/240 s the box sank up to 6.8 mm into the table on impact, at 1/480 s
-#: up to 2.5 mm, at 1/1000 s under 0.5 mm. Grasps hinge on millimetre contacts, so 1 ms.
+#: Simulation step (s): grasps hinge on millimetre contacts, and at coarser steps a dropped
+#: box sank millimetres into the table (docs/PHYSICS_TRIAL.md#world-settings).
 TIME_STEP = 1.0 / 1000.0
 
 #: An object is at rest when its centre moves slower than this (m/s) ...
@@ -42,13 +41,12 @@ REST_ANGULAR = 0.05
 #: ... for this long (s).
 REST_HOLD = 0.1
 
-#: Collision margin of every object (m). Bullet's default for convex meshes kept resting
-#: objects 1.0 mm above the table and let a lying knife jitter (0.19 rad/s) for good; at
-#: 0.2 mm they rest 0.2 mm above it, still.
+#: Collision margin of every object (m): small, so objects rest on the table, still
+#: (docs/PHYSICS_TRIAL.md#world-settings).
 COLLISION_MARGIN = 0.0002
 
-#: Fraction of a contact's penetration the solver removes each step. Bullet's default 0.2 let
-#: a flat box dropped 3 cm sink 2.5 mm into the table on impact; 0.8 keeps it under 0.5 mm.
+#: Fraction of a contact's penetration the solver removes each step: more than Bullet's 0.2,
+#: so a dropped object does not sink into the table (docs/PHYSICS_TRIAL.md#world-settings).
 CONTACT_ERP = 0.8
 
 #: Table friction coefficient; the contact uses the product rule of Bullet (object × table).
@@ -192,8 +190,8 @@ class Simulator:
         each body that reuses a shape, it re-fit a compound shape's tree of child bounding
         boxes every time; set once, after the first body was made, that body alone started
         from bounding boxes of the old margin. Either way trials depended on the trials
-        before them (measured: the lifts of 6-10 of 40 grasp trials changed in their last
-        digits with the order the trials ran in). So a throwaway body takes the setting.
+        before them (docs/PHYSICS_TRIAL.md#why-the-measurements), so a throwaway body takes
+        the setting.
         """
         if margin is None:
             return shape
@@ -355,9 +353,8 @@ def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
               time_step: float = TIME_STEP) -> DropResult:
     """Drop object ``name`` from a random orientation above the origin (see drop_object).
 
-    Measured over the catalogue, 3 drops each: from 2 cm every one of 291 drops came to rest
-    within 1.83 s; from 3 cm, 3 of 291 (a bowl landing on its rim, a tall can, a knife) were
-    still moving after 2 s.
+    The defaults (2 cm, 2 s) let every catalogue object come to rest
+    (docs/PHYSICS_TRIAL.md#world-settings).
     """
     return drop_object(catalogue, name, np.zeros(2), random_quaternion(rng), height=height,
                        duration=duration, time_step=time_step)
