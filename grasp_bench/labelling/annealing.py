@@ -61,7 +61,7 @@ class AnnealConfig:
     #: Begin some grasps from the starts a person would try (labelling/starts.py: top-down
     #: across the narrow axis, side grasps at the centre of mass height, rim pinches) in
     #: place of as many random points; random starts alone missed the grasps a fixed rule
-    #: finds (the rule held on 16 of 24 small test clouds, labels from random starts on 12).
+    #: finds (measured: docs/LABELLER.md, "Starts a person would try").
     person_starts: bool = True
     #: A person's start anneals with its steps scaled by this, refining the start rather than
     #: wandering off it (its centre stays at its offset from its point, no table_lift).
@@ -164,8 +164,10 @@ def cloud_mesh(points: np.ndarray, normals: np.ndarray, camera_position: np.ndar
     return np.asarray(mesh.vertices), np.asarray(mesh.faces, dtype=np.int64)
 
 
-def _random_rotation_steps(rng: np.random.Generator, n: int, sigma: float) -> np.ndarray:
-    """Quaternions (n, 4) of rotations about uniform random axes by N(0, sigma) angles."""
+def _random_rotation_steps(rng: np.random.Generator, n: int,
+                           sigma: float | np.ndarray) -> np.ndarray:
+    """Quaternions (n, 4) of rotations about uniform random axes by N(0, sigma) angles
+    (radians; ``sigma`` one value or one per rotation, (n,))."""
     axis = rng.standard_normal((n, 3))
     axis /= np.linalg.norm(axis, axis=1, keepdims=True)
     angle = rng.standard_normal(n) * sigma
@@ -284,104 +286,148 @@ def anneal(points: np.ndarray, normals: np.ndarray, index: np.ndarray, scene: Co
     from random starts. ``timings``, if given, gathers the seconds spent in the fitness and in
     collision checks.
     """
-    clock = {"fitness": 0.0, "collision": 0.0} if timings is None else timings
-    clock.setdefault("fitness", 0.0)
-    clock.setdefault("collision", 0.0)
+    run = _Annealer(points, normals, index, scene, cfg, timings)
+    run.begin(rng, starts)
+    decay = (cfg.t_end / cfg.t_start) ** (1.0 / max(cfg.iterations - 1, 1))
+    for it in range(cfg.iterations):
+        run.step(rng, cfg.t_start * decay**it)
+    return run.labels()
 
-    def timed(key: str, fn: Any, *args: Any) -> Any:
+
+class _Annealer:
+    """The state of one cloud's annealing: every grasp's current rotation ``q`` (g, 4),
+    width ``w`` (g,), centre ``at`` (g, 3), factors ``f`` (g, 5), fitness ``fit`` (g,) and
+    collision ``hit`` (g,), and the best collision-free state each has visited."""
+
+    def __init__(self, points: np.ndarray, normals: np.ndarray, index: np.ndarray,
+                 scene: CollisionScene, cfg: AnnealConfig,
+                 timings: dict[str, float] | None) -> None:
+        self.clock = {"fitness": 0.0, "collision": 0.0} if timings is None else timings
+        self.clock.setdefault("fitness", 0.0)
+        self.clock.setdefault("collision", 0.0)
+        self.pts = np.asarray(points, dtype=np.float64)
+        self.normals, self.index, self.scene, self.cfg = normals, index, scene, cfg
+        self.g = g = len(index)
+        self.pos = self.pts[index]
+        self.nrm = np.asarray(normals, dtype=np.float64)[index]
+        self.fc, self.gc = cfg.fitness, cfg.gripper
+        self.centre = centre_factor(self.pts, index, cfg.fitness.centre_radius_cap)
+        # Grasps begun from a person's start keep their centre at the start's offset from
+        # their point along the approach (``base``) and take smaller steps.
+        self.fixed = np.zeros(g, dtype=bool)
+        self.base = np.zeros(g)
+
+    def _timed(self, key: str, fn: Any, *args: Any) -> Any:
         t0 = time.perf_counter()
         out = fn(*args)
-        clock[key] += time.perf_counter() - t0
+        self.clock[key] += time.perf_counter() - t0
         return out
 
-    pts = np.asarray(points, dtype=np.float64)
-    g = len(index)
-    pos = pts[index]
-    nrm = np.asarray(normals, dtype=np.float64)[index]
-    fc, gc = cfg.fitness, cfg.gripper
-    centre = centre_factor(pts, index, cfg.fitness.centre_radius_cap)
-    # Grasps begun from a person's start keep their centre at the start's offset from their
-    # point along the approach (``base``) and take smaller steps.
-    fixed = np.zeros(g, dtype=bool)
-    base = np.zeros(g)
-
-    def place(q: np.ndarray, w: np.ndarray, rows: np.ndarray | None = None
-              ) -> tuple[np.ndarray, np.ndarray]:
-        r = np.arange(g) if rows is None else rows
-        at, tips = table_lift(pos[r], nrm[r], q, w, cfg)
-        f = fixed[r]
+    def _place(self, q: np.ndarray, w: np.ndarray, rows: np.ndarray | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+        """Centres and fingertips-on-table of grasps ``rows`` (all if None) at (q, w)."""
+        r = np.arange(self.g) if rows is None else rows
+        at, tips = table_lift(self.pos[r], self.nrm[r], q, w, self.cfg)
+        f = self.fixed[r]
         if f.any():
             x = quat_to_matrix(q[f])[:, :, 0]
-            at[f] = pos[r][f] - base[r][f][:, None] * x
-            tips[f] = on_table(at[f], q[f], w[f], fc, gc)
+            at[f] = self.pos[r][f] - self.base[r][f][:, None] * x
+            tips[f] = on_table(at[f], q[f], w[f], self.fc, self.gc)
         return at, tips
 
-    # Start each grasp from the first collision-free of init_tries random starts, if any:
-    # random rotations (top-down or side), fully open on even tries (the fewest collisions)
-    # and at random openings on odd ones (so that thin walls, bowl and mug rims, get starts
-    # with one finger on each side).
-    tries = initial_rotations(rng, g * cfg.init_tries, cfg).reshape(cfg.init_tries, g, 4)
-    widths = rng.uniform(0.0, gc.max_width, (cfg.init_tries, g))
-    widths[::2] = gc.max_width
-    q, w = tries[0].copy(), widths[0].copy()
-    hit = np.ones(g, dtype=bool)
-    if starts is not None and len(starts):
-        s = np.arange(min(len(starts), g))
-        require(bool(np.all(np.asarray(index)[s] == starts.index[s])),
+    def _factors(self, q: np.ndarray, w: np.ndarray, at: np.ndarray,
+                 tips: np.ndarray) -> np.ndarray:
+        return self._timed("fitness", factors, self.pts, self.normals, self.index, q, w,
+                           self.fc, self.gc, self.centre, at, tips)
+
+    def begin(self, rng: np.random.Generator, starts: Starts | None) -> None:
+        """Start each grasp from a person's start, else from the first collision-free of
+        ``init_tries`` random starts, if any: random rotations (top-down or side), fully open
+        on even tries (the fewest collisions) and at random openings on odd ones (so that thin
+        walls, bowl and mug rims, get starts with one finger on each side)."""
+        cfg, g = self.cfg, self.g
+        tries = initial_rotations(rng, g * cfg.init_tries, cfg).reshape(cfg.init_tries, g, 4)
+        widths = rng.uniform(0.0, self.gc.max_width, (cfg.init_tries, g))
+        widths[::2] = self.gc.max_width
+        self.q, self.w = tries[0].copy(), widths[0].copy()
+        self.hit = np.ones(g, dtype=bool)
+        if starts is not None and len(starts):
+            self._begin_at_starts(starts)
+        for k in range(cfg.init_tries):
+            todo = np.flatnonzero(self.hit)
+            if len(todo) == 0:
+                break
+            at, _ = table_lift(self.pos[todo], self.nrm[todo], tries[k, todo], widths[k, todo],
+                               cfg)
+            free = ~self._timed("collision", _collides, self.scene, at, tries[k, todo],
+                                widths[k, todo], self.gc)
+            self.q[todo[free]] = tries[k, todo[free]]
+            self.w[todo[free]] = widths[k, todo[free]]
+            self.hit[todo[free]] = False
+        self.at, tips = self._place(self.q, self.w)
+        self.f = self._factors(self.q, self.w, self.at, tips)
+        self.fit = combine(self.f, self.hit, self.fc)
+        self.best = (self.q.copy(), self.w.copy(), self.f.copy(), self.fit.copy(),
+                     self.hit.copy(), self.at.copy())
+        self.step_scale = np.where(self.fixed, cfg.start_step_scale, 1.0)
+
+    def _begin_at_starts(self, starts: Starts) -> None:
+        """The first grasps begin at the person's starts that are free and reachable."""
+        s = np.arange(min(len(starts), self.g))
+        require(bool(np.all(np.asarray(self.index)[s] == starts.index[s])),
                 "the first grasps' points must be the starts' points")
-        fixed[s], base[s] = True, starts.offset[s]
+        self.fixed[s], self.base[s] = True, starts.offset[s]
         sq, sw = canonical(starts.quaternion[s]), starts.width[s]
-        at, _ = place(sq, sw, s)
-        free = ~timed("collision", _collides, scene, at, sq, sw, gc) & reachable(sq, cfg)
-        q[s[free]], w[s[free]], hit[s[free]] = sq[free], sw[free], False
-        fixed[s[~free]], base[s[~free]] = False, 0.0
-    for k in range(cfg.init_tries):
-        todo = np.flatnonzero(hit)
-        if len(todo) == 0:
-            break
-        at, _ = table_lift(pos[todo], nrm[todo], tries[k, todo], widths[k, todo], cfg)
-        free = ~timed("collision", _collides, scene, at, tries[k, todo], widths[k, todo], gc)
-        q[todo[free]] = tries[k, todo[free]]
-        w[todo[free]] = widths[k, todo[free]]
-        hit[todo[free]] = False
-    at, tips = place(q, w)
-    f = timed("fitness", factors, pts, normals, index, q, w, fc, gc, centre, at, tips)
-    fit = combine(f, hit, fc)
-    best = (q.copy(), w.copy(), f.copy(), fit.copy(), hit.copy(), at.copy())
-    decay = (cfg.t_end / cfg.t_start) ** (1.0 / max(cfg.iterations - 1, 1))
-    step = np.where(fixed, cfg.start_step_scale, 1.0)
-    for it in range(cfg.iterations):
-        temp = cfg.t_start * decay**it
+        at, _ = self._place(sq, sw, s)
+        free = (~self._timed("collision", _collides, self.scene, at, sq, sw, self.gc)
+                & reachable(sq, self.cfg))
+        self.q[s[free]], self.w[s[free]], self.hit[s[free]] = sq[free], sw[free], False
+        self.fixed[s[~free]], self.base[s[~free]] = False, 0.0
+
+    def step(self, rng: np.random.Generator, temp: float) -> None:
+        """One move of every grasp at temperature ``temp``: a candidate drawn, accepted by
+        the Metropolis rule (never from free into collision, never out of reach)."""
+        cfg, g, gc = self.cfg, self.g, self.gc
         scale = 0.1 + 0.9 * (temp - cfg.t_end) / max(cfg.t_start - cfg.t_end, 1e-12)
         q_new = canonical(quat_multiply(
-            _random_rotation_steps(rng, g, cfg.rot_step * scale * step), q))
-        w_new = np.clip(w + rng.standard_normal(g) * cfg.width_step * scale * step, 0.0,
-                        gc.max_width)
+            _random_rotation_steps(rng, g, cfg.rot_step * scale * self.step_scale), self.q))
+        w_new = np.clip(self.w + rng.standard_normal(g) * cfg.width_step * scale
+                        * self.step_scale, 0.0, gc.max_width)
         u = rng.random(g)
         ok = reachable(q_new, cfg)
-        at_new, tips = place(q_new, w_new)
-        f_new = timed("fitness", factors, pts, normals, index, q_new, w_new, fc, gc, centre,
-                      at_new, tips)
+        at_new, tips = self._place(q_new, w_new)
+        f_new = self._factors(q_new, w_new, at_new, tips)
         hit_new = np.ones(g, dtype=bool)
         if ok.any():
-            hit_new[ok] = timed("collision", _collides, scene, at_new[ok], q_new[ok],
-                                w_new[ok], gc)
-        fit_new = combine(f_new, hit_new, fc)
-        delta = fit_new - fit
-        accept = ok & ~(hit_new & ~hit) & ((delta >= 0) | (u < np.exp(np.minimum(delta, 0) / temp)))
-        q = np.where(accept[:, None], q_new, q)
-        w = np.where(accept, w_new, w)
-        at = np.where(accept[:, None], at_new, at)
-        f = np.where(accept[:, None], f_new, f)
-        fit = np.where(accept, fit_new, fit)
-        hit = np.where(accept, hit_new, hit)
-        better = ~hit & (fit > best[3])
-        best = (np.where(better[:, None], q, best[0]), np.where(better, w, best[1]),
-                np.where(better[:, None], f, best[2]), np.where(better, fit, best[3]),
-                np.where(better, False, best[4]), np.where(better[:, None], at, best[5]))
-    q, w, f, fit, hit, at = best
-    kept = ~hit & (fit >= cfg.threshold)
-    return Labels(np.asarray(index), at, q, w, f, fit, hit, kept, fixed.copy())
+            hit_new[ok] = self._timed("collision", _collides, self.scene, at_new[ok],
+                                      q_new[ok], w_new[ok], gc)
+        fit_new = combine(f_new, hit_new, self.fc)
+        delta = fit_new - self.fit
+        accept = (ok & ~(hit_new & ~self.hit)
+                  & ((delta >= 0) | (u < np.exp(np.minimum(delta, 0) / temp))))
+        self.q = np.where(accept[:, None], q_new, self.q)
+        self.w = np.where(accept, w_new, self.w)
+        self.at = np.where(accept[:, None], at_new, self.at)
+        self.f = np.where(accept[:, None], f_new, self.f)
+        self.fit = np.where(accept, fit_new, self.fit)
+        self.hit = np.where(accept, hit_new, self.hit)
+        self._keep_best()
+
+    def _keep_best(self) -> None:
+        best = self.best
+        better = ~self.hit & (self.fit > best[3])
+        self.best = (np.where(better[:, None], self.q, best[0]),
+                     np.where(better, self.w, best[1]),
+                     np.where(better[:, None], self.f, best[2]),
+                     np.where(better, self.fit, best[3]),
+                     np.where(better, False, best[4]),
+                     np.where(better[:, None], self.at, best[5]))
+
+    def labels(self) -> Labels:
+        """Every grasp at its best state, ``kept`` where free and above the threshold."""
+        q, w, f, fit, hit, at = self.best
+        kept = ~hit & (fit >= self.cfg.threshold)
+        return Labels(np.asarray(self.index), at, q, w, f, fit, hit, kept, self.fixed.copy())
 
 
 def label_cloud(points: np.ndarray, normals: np.ndarray, cfg: AnnealConfig,
