@@ -1,9 +1,9 @@
-"""Usage: baseline_train.py [MODEL] [PRESET] [DATASET] [--seed N] [--out DIR]. Wall time of
-training baseline MODEL (default graspcaps-pointwise) at PRESET (default cpu) on DATASET
-(default: the thesis dataset built by `grasp-bench generate --preset thesis` in datasets/) and
-predicting its test split, as `grasp-bench baseline` does; the target for the cpu preset on
-the thesis dataset is 45 minutes on 2 cores. The checkpoint, its learning curves and the
-predictions stay in DIR (default: a temporary folder) to be scored."""
+"""Usage: baseline_train.py [MODEL] [PRESET] [DATASET] [--seed N] [--out-dir DIR]. Wall time of
+training baseline MODEL (default graspcaps-pointwise) at PRESET (default cpu) on DATASET (default:
+the thesis dataset built by `grasp-bench generate --preset thesis` in datasets/) and predicting its
+test split, as `grasp-bench baseline` does; the target for the cpu preset on the thesis dataset is
+45 minutes on 2 cores. The checkpoint, its learning curves and the predictions stay in DIR
+(default: a temporary folder) to be scored."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ def main(model: str, preset: str, dataset: str, seed: int, out: str | None) -> N
 
 if __name__ == "__main__":
     args = sys.argv[1:]
-    opts = {"--seed": "0", "--out": None}
+    opts = {"--seed": "0", "--out-dir": None}
     for flag in list(opts):
         if flag in args:
             k = args.index(flag)
@@ -55,4 +55,4 @@ if __name__ == "__main__":
     defaults = ["graspcaps-pointwise", "cpu",
                 str(output_path("datasets", load_generate_config("thesis")))]
     model, preset, dataset = (args + defaults[len(args):])[:3]
-    main(model, preset, dataset, int(opts["--seed"] or 0), opts["--out"])
+    main(model, preset, dataset, int(opts["--seed"] or 0), opts["--out-dir"])

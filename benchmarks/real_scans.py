@@ -109,14 +109,14 @@ def main(work: Path, workers: int) -> None:
         import shutil
 
         shutil.rmtree(cat)
-    import_s, out = grasp_bench("objects", "import", str(scans), "--out", str(cat), "--json",
+    import_s, out = grasp_bench("objects", "import", str(scans), "--out-dir", str(cat), "--json",
                                 "--workers", str(workers))
     imported = json.loads(out)
     print(json.dumps(imported, indent=1))
     reports = {}
-    for which, args in (("imported", ["--catalogue", str(cat), "--objects", "imported"]),
+    for which, args in (("imported", ["--catalogue", str(cat), "--set", "imported"]),
                         ("procedural", [])):
-        wall, text = grasp_bench("labels", "report", "--out", str(work / f"report-{which}"),
+        wall, text = grasp_bench("labels", "report", "--out-dir", str(work / f"report-{which}"),
                                  "--workers", str(workers), *args)
         print(text)
         report = json.loads((work / f"report-{which}" / "report.json").read_text())

@@ -13,27 +13,27 @@ cd "$root"
 bash scripts/setup.sh
 gb=.venv/bin/grasp-bench
 mkdir -p outputs/runs
-$gb objects build --out outputs/catalogue --check object_meshes
+$gb objects build --out-dir outputs/catalogue --check object_meshes
 $gb objects list --catalogue outputs/catalogue
 $gb objects sheet --catalogue outputs/catalogue --out outputs/catalogue_sheet.png
-$gb capture mug_01 --seed 0 --out outputs/capture_mug_01
+$gb capture mug_01 --seed 0 --out-dir outputs/capture_mug_01
 $gb labels show mug_01 --seed 0 --out outputs/labels_mug_01.png
-$gb labels report --objects novel --top 4 --spread 4 --workers 2 --out outputs/labels_novel
-$gb generate --preset small --workers 2 --out outputs/datasets
+$gb labels report --set novel --top 4 --spread 4 --workers 2 --out-dir outputs/labels_novel
+$gb generate --preset small --workers 2 --out-dir outputs/datasets
 $gb info outputs/datasets/grasp_bench-small-v0.6.0.h5
 $gb verify outputs/datasets/grasp_bench-small-v0.6.0.h5 --samples 3
 ds=outputs/datasets/grasp_bench-small-v0.6.0.h5
 # One training seed here; leaderboard entries average every seed given to `leaderboard add`.
-$gb baseline graspcaps-pointwise --preset cpu-small --dataset "$ds" --out outputs/runs --seed 0 \
+$gb baseline graspcaps-pointwise --preset cpu-small --dataset "$ds" --out-dir outputs/runs --seed 0 \
     | tee outputs/runs/baseline-graspcaps-pointwise-seed0.json
 params=$(.venv/bin/python -c 'import json,sys; print(json.load(open(sys.argv[1]))["parameters"])' \
     outputs/runs/baseline-graspcaps-pointwise-seed0.json)
 $gb score outputs/runs/predictions-graspcaps-pointwise-test-seed0.h5 --dataset "$ds" --workers 2 \
-    --json outputs/runs/score-graspcaps-pointwise-test-seed0.json --png outputs/runs/score-graspcaps-pointwise-test-seed0
+    --out outputs/runs/score-graspcaps-pointwise-test-seed0.json --png outputs/runs/score-graspcaps-pointwise-test-seed0
 # A score means something beside its references: the top-down heuristic, and a paired test.
 $gb reference heuristic --dataset "$ds" --out outputs/runs/predictions-heuristic-test.h5
 $gb score outputs/runs/predictions-heuristic-test.h5 --dataset "$ds" --workers 2 \
-    --json outputs/runs/score-heuristic-test.json
+    --out outputs/runs/score-heuristic-test.json
 $gb compare outputs/runs/score-graspcaps-pointwise-test-seed0.json outputs/runs/score-heuristic-test.json
 $gb leaderboard add outputs/runs/score-graspcaps-pointwise-test-seed0.json --seeds 0 \
     --parameters "$params" --preset cpu-small \

@@ -28,12 +28,12 @@ import json
 rows = json.load(open("objects.json"))
 assert len(rows) == 97, len(rows)
 PY
-"$gb" generate --preset tiny --workers 2 --out datasets
+"$gb" generate --preset tiny --workers 2 --out-dir datasets
 data=(datasets/grasp_bench-tiny-*.h5)
 "$gb" verify "${data[0]}" --samples 1
-"$gb" baseline graspcaps --preset tiny --dataset "${data[0]}" --out runs --seed 0 > baseline.json
+"$gb" baseline graspcaps --preset tiny --dataset "${data[0]}" --out-dir runs --seed 0 > baseline.json
 params="$("$work/venv/bin/python" -c 'import json; print(json.load(open("baseline.json"))["parameters"])')"
-"$gb" score runs/predictions-graspcaps-test-seed0.h5 --dataset "${data[0]}" --top-k 1 --json score.json
+"$gb" score runs/predictions-graspcaps-test-seed0.h5 --dataset "${data[0]}" --top-k 1 --out score.json
 if "$gb" leaderboard 2> refused.txt; then
   echo "wheel-smoke: leaderboard ran without entries" >&2; exit 1
 fi

@@ -119,7 +119,7 @@ def test_a_file_that_is_not_a_checkpoint_is_one_line(trained, tiny_dataset, tmp_
     for name, text in expect.items():
         r = CliRunner().invoke(main, ["baseline", "ablated", "--dataset",
                                       str(tiny_dataset[0]), "--checkpoint",
-                                      str(tmp_path / name), "--out", str(tmp_path / "o")])
+                                      str(tmp_path / name), "--out-dir", str(tmp_path / "o")])
         assert r.exit_code == 2, (name, r.output)
         assert text in r.output and "Traceback" not in r.output, (name, r.output)
         assert len(r.output.strip().splitlines()) == 1, (name, r.output)
@@ -322,7 +322,7 @@ def test_select_replaces_only_selection_settings_with_one_line_errors(trained, t
 
     ckpt = trained["graspcaps-pointwise"]["checkpoint"]
     base = ["baseline", "graspcaps-pointwise", "--dataset", str(tiny_dataset[0]), "--checkpoint",
-            ckpt, "--out", str(tmp_path), "--split", "train"]
+            ckpt, "--out-dir", str(tmp_path), "--split", "train"]
     for bad, says in ((["--select", "lr=0.1"], "not a selection setting"),
                       (["--select", "centre_weight=much"], "expected float >= 0"),
                       (["--select", "top_k=0"], "expected int >= 1"),

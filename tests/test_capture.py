@@ -112,7 +112,7 @@ def test_depth_png_in_the_wrong_unit_is_refused(tmp_path):
 
 def test_capture_cli_writes_cloud_depth_and_picture(catalogue, tmp_path):
     out = tmp_path / "cap"
-    result = CliRunner().invoke(main, ["capture", "can_01", "--seed", "3", "--out", str(out)])
+    result = CliRunner().invoke(main, ["capture", "can_01", "--seed", "3", "--out-dir", str(out)])
     assert result.exit_code == 0, result.output
     assert {p.name for p in out.iterdir()} == {"cloud.ply", "depth.png", "view.png",
                                                "capture.json"}
@@ -124,12 +124,12 @@ def test_capture_cli_writes_cloud_depth_and_picture(catalogue, tmp_path):
     scan = tmp_path / "scan.pcd"
     o3d.io.write_point_cloud(str(scan), o3d.geometry.PointCloud(
         o3d.utility.Vector3dVector(raw.astype(np.float64))))
-    real = CliRunner().invoke(main, ["capture", "--real", str(scan), "--out",
+    real = CliRunner().invoke(main, ["capture", "--real", str(scan), "--out-dir",
                                      str(tmp_path / "real")])
     assert real.exit_code == 0, real.output
     assert (tmp_path / "real" / "cloud.ply").exists()
     bad = CliRunner().invoke(main, ["capture", "--real", str(tmp_path / "missing.ply"),
-                                    "--out", str(tmp_path / "r2")])
+                                    "--out-dir", str(tmp_path / "r2")])
     assert bad.exit_code == 2 and bad.stderr.startswith("error: ")
 
 
@@ -139,11 +139,11 @@ def test_an_object_that_has_not_settled_is_said(tmp_path):
     silent."""
     preset = tmp_path / "short-drop.toml"
     preset.write_text("[scene]\nsettle_time = 0.005\n")
-    r = CliRunner().invoke(main, ["capture", "can_01", "--seed", "3", "--config", str(preset),
-                                  "--out", str(tmp_path / "a")])
+    r = CliRunner().invoke(main, ["capture", "can_01", "--seed", "3", "--preset", str(preset),
+                                  "--out-dir", str(tmp_path / "a")])
     assert json.loads((tmp_path / "a" / "capture.json").read_text())["settled"] is False
     assert "had not settled" in r.stderr and r.stderr.count("\n") == 1, r.stderr
-    ok = CliRunner().invoke(main, ["capture", "can_01", "--seed", "3", "--out",
+    ok = CliRunner().invoke(main, ["capture", "can_01", "--seed", "3", "--out-dir",
                                    str(tmp_path / "b")])
     assert ok.exit_code == 0 and "settled" not in ok.stderr
 
@@ -170,16 +170,16 @@ def test_degenerate_real_cloud_is_a_clear_error(tmp_path):
 
 def test_a_discarded_capture_leaves_no_stale_cloud(tmp_path):
     out = tmp_path / "o"
-    assert CliRunner().invoke(main, ["capture", "can_01", "--out", str(out)]).exit_code == 0
+    assert CliRunner().invoke(main, ["capture", "can_01", "--out-dir", str(out)]).exit_code == 0
     strict = tmp_path / "strict.toml"
     strict.write_text("[preprocess]\nmin_points = 1024\nn_points = 1024\n"
                       "[scene]\nspawn_x = [5.0, 5.0]\n")  # the object is out of view
-    result = CliRunner().invoke(main, ["capture", "can_01", "--out", str(out),
-                                       "--config", str(strict)])
+    result = CliRunner().invoke(main, ["capture", "can_01", "--out-dir", str(out),
+                                       "--preset", str(strict)])
     assert result.exit_code == 1 and "discarded" in result.stdout
     assert not (out / "cloud.ply").exists()
     assert json.loads((out / "capture.json").read_text())["discarded"]
-    bad = CliRunner().invoke(main, ["capture", "can_01", "--seed", "-1", "--out", str(out)])
+    bad = CliRunner().invoke(main, ["capture", "can_01", "--seed", "-1", "--out-dir", str(out)])
     assert bad.exit_code == 2
 
 
@@ -206,7 +206,7 @@ def test_depth_png_capture_matches_the_in_memory_path(catalogue, tmp_path):
     assert a.points is not None and a.points.tobytes() == b.points.tobytes()
     result = CliRunner().invoke(main, ["capture", "--real", str(png), "--intrinsics", str(intr),
                                        "--camera-pose", str(pose), "--seed", "4",
-                                       "--out", str(tmp_path / "out")])
+                                       "--out-dir", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
     cloud = o3d.io.read_point_cloud(str(tmp_path / "out" / "cloud.ply"))
     assert np.allclose(np.asarray(cloud.points), a.points, atol=1e-6)

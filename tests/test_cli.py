@@ -1,11 +1,15 @@
-"""The command line as a user meets it: exit codes, one-line errors, JSON listings, pictures."""
+"""The command line as a user meets it: exit codes, one-line errors, JSON listings, pictures;
+and its one vocabulary (every option has a help line and means the same in every command)."""
 
 from __future__ import annotations
 
 import json
 import subprocess
 import sys
+from collections.abc import Iterator
 
+import click
+import pytest
 from click.testing import CliRunner
 from PIL import Image
 
@@ -66,3 +70,170 @@ def test_missing_catalogue_is_one_line_exit_2(tmp_path):
     assert result.exit_code == 2
     assert "no catalogue here" in result.stderr
     assert "Traceback" not in result.output
+
+
+# The vocabulary: each check returns the rule breaks it finds as lines, so that a failing test
+# names every command and option at fault, and so that each check can be run on a command
+# made to break it.
+
+#: Options that must have one type (range, choices, file or folder) in every command.
+ONE_TYPE = ("--json", "--out", "--out-dir", "--preset", "--workers", "--split", "--seed",
+            "--set", "--dataset", "--catalogue", "--registry")
+
+#: Names the vocabulary retired, and the name that replaced each.
+RETIRED = {"--config": "--preset", "--dir": "--out-dir"}
+
+
+def commands(cmd: click.Command,
+             path: str | None = None) -> Iterator[tuple[str, click.Command]]:
+    """Every command of ``cmd`` with its path, the groups and their subcommands included."""
+    path = path or ("grasp-bench" if cmd is main else str(cmd.name))
+    yield path, cmd
+    if isinstance(cmd, click.Group):
+        for name, sub in cmd.commands.items():
+            yield from commands(sub, f"{path} {name}")
+
+
+def options(root: click.Command) -> Iterator[tuple[str, str, click.Option]]:
+    """(command path, option name, option) of every option name of every command."""
+    for path, cmd in commands(root):
+        for p in cmd.params:
+            if isinstance(p, click.Option):
+                for name in (*p.opts, *p.secondary_opts):
+                    if name.startswith("--"):
+                        yield path, name, p
+
+
+def _kind(p: click.Option) -> str:
+    return "flag" if p.is_flag else "count" if p.count else "value"
+
+
+def without_help(root: click.Command) -> list[str]:
+    return sorted({f"{path} {p.opts[-1]}: no help line" for path, _, p in options(root)
+                   if not (p.help or "").strip()})
+
+
+def kind_conflicts(root: click.Command) -> list[str]:
+    """Option names that are a flag in one command and take a value in another."""
+    kinds: dict[str, dict[str, str]] = {}
+    for path, name, p in options(root):
+        kinds.setdefault(name, {})[path] = _kind(p)
+    return [f"{name}: {where}" for name, where in sorted(kinds.items())
+            if len(set(where.values())) > 1]
+
+
+def type_conflicts(root: click.Command) -> list[str]:
+    """Options of ONE_TYPE declared with different types (ranges, choices, file or folder)."""
+    types: dict[str, dict[str, str]] = {}
+    for path, name, p in options(root):
+        if name in ONE_TYPE:
+            types.setdefault(name, {})[path] = json.dumps(p.type.to_info_dict(), sort_keys=True)
+    return [f"{name}: {sorted(where)} differ" for name, where in sorted(types.items())
+            if len(set(where.values())) > 1]
+
+
+def meaning_breaks(root: click.Command) -> list[str]:
+    """--json a flag, --out a file, --out-dir a folder, no retired name."""
+    found = []
+    for path, name, p in options(root):
+        t = p.type
+        if name == "--json" and not p.is_flag:
+            found.append(f"{path} --json: not a flag (a file it writes is --out FILE)")
+        if name == "--out" and not (isinstance(t, click.Path) and not t.dir_okay):
+            found.append(f"{path} --out: not a file path (a folder is --out-dir DIR)")
+        if name == "--out-dir" and not (isinstance(t, click.Path) and not t.file_okay):
+            found.append(f"{path} --out-dir: not a folder path")
+        if name in RETIRED:
+            found.append(f"{path} {name}: retired, say {RETIRED[name]}")
+    return found
+
+
+CHECKS = (without_help, kind_conflicts, type_conflicts, meaning_breaks)
+
+
+@pytest.mark.parametrize("check", CHECKS, ids=[c.__name__ for c in CHECKS])
+def test_the_vocabulary_holds(check):
+    assert check(main) == []
+
+
+def test_the_walk_reaches_every_subcommand():
+    paths = {path for path, _ in commands(main)}
+    assert {"grasp-bench objects import", "grasp-bench labels report",
+            "grasp-bench leaderboard add", "grasp-bench capture"} <= paths
+
+
+def _rule_breaker() -> click.Group:
+    """A made-up command line that breaks every rule once, in a nested subcommand."""
+
+    @click.group()
+    def root() -> None:
+        """Root."""
+
+    @root.group()
+    def nested() -> None:
+        """A group, so the walk must recurse."""
+
+    @nested.command()
+    @click.option("--out", type=click.Path(file_okay=False), help="A folder.")
+    @click.option("--json", "json_file", type=click.Path(), help="A file, not a flag.")
+    @click.option("--config", help="A preset by its retired name.")
+    @click.option("--workers", type=click.IntRange(1, 256), help="Processes.")
+    @click.option("--size", type=int)
+    def one(**kw: object) -> None:
+        """One."""
+
+    @root.command()
+    @click.option("--out-dir", type=click.Path(dir_okay=False), help="A file.")
+    @click.option("--config", is_flag=True, help="A flag here, a value in 'one'.")
+    @click.option("--workers", type=click.IntRange(1, 1024), help="Processes.")
+    def two(**kw: object) -> None:
+        """Two."""
+
+    return root
+
+
+def test_each_vocabulary_check_fails_on_a_command_that_breaks_it():
+    bad = _rule_breaker()
+    assert without_help(bad) == ["root nested one --size: no help line"]
+    assert kind_conflicts(bad) == [
+        "--config: {'root nested one': 'value', 'root two': 'flag'}"]
+    assert type_conflicts(bad) == ["--workers: ['root nested one', 'root two'] differ"]
+    assert sorted(meaning_breaks(bad)) == [
+        "root nested one --config: retired, say --preset",
+        "root nested one --json: not a flag (a file it writes is --out FILE)",
+        "root nested one --out: not a file path (a folder is --out-dir DIR)",
+        "root two --config: retired, say --preset",
+        "root two --out-dir: not a folder path",
+    ]
+
+
+def test_old_option_names_are_refused(tmp_path):
+    """The retired names fail as click's usage errors (exit 2), naming the option."""
+    for args in (["capture", "mug_01", "--config", "kinect", "--out-dir", str(tmp_path)],
+                 ["download", "grasp_bench-small", "--dir", str(tmp_path)],
+                 ["generate", "--out", str(tmp_path)]):
+        r = run(*args)
+        assert r.exit_code == 2 and "No such option" in r.output, (args, r.output)
+
+
+def test_score_and_compare_json_print_one_object(tiny_dataset, tmp_path):
+    """--json prints the result on stdout instead of the table; --out FILE writes the same."""
+    from grasp_bench.scoring.references import oracle_predictions, random_predictions
+
+    path, _ = tiny_dataset
+    a = oracle_predictions(path, "test", tmp_path / "o.h5")
+    b = random_predictions(path, "test", tmp_path / "r.h5")
+    files = []
+    for pred, name in ((a, "a.json"), (b, "b.json")):
+        r = run("score", str(pred), "--dataset", str(path), "--no-physics", "--json",
+                "--out", str(tmp_path / name))
+        assert r.exit_code == 0, r.output
+        printed = json.loads(r.stdout)
+        assert printed == json.loads((tmp_path / name).read_text())
+        assert printed["model"] and printed["physics_success"] is None
+        files.append(str(tmp_path / name))
+    r = run("compare", *files, "--json", "--out", str(tmp_path / "cmp.json"))
+    assert r.exit_code == 0, r.output
+    assert json.loads(r.stdout) == json.loads((tmp_path / "cmp.json").read_text())
+    assert "metrics" in json.loads(r.stdout)
+

@@ -107,7 +107,7 @@ def test_small_is_the_published_version(tmp_path):
     from grasp_bench.cli import main
 
     result = CliRunner().invoke(main, ["generate", "--preset", "small", "--workers", "2",
-                                       "--out", str(tmp_path), "--json"])
+                                       "--out-dir", str(tmp_path), "--json"])
     assert result.exit_code == 0, result.output
     summary = json.loads(result.stdout.strip().splitlines()[-1])
     assert summary["published"] is True, summary["published_line"]

@@ -174,7 +174,7 @@ def test_corrupted_download_is_refused_and_removed(server, tmp_path):
         download("toy", folder, registry=reg)
     assert "\n" not in str(err.value)
     assert list(folder.iterdir()) == []  # no file, no .part, no temporary
-    result = CliRunner().invoke(main, ["download", "toy", "--dir", str(folder),
+    result = CliRunner().invoke(main, ["download", "toy", "--out-dir", str(folder),
                                        "--registry", str(reg)])
     assert "sha256 mismatch" in _one_line_error(result)
     assert list(folder.iterdir()) == []
@@ -204,7 +204,7 @@ def test_all_mirrors_failing_is_one_line_naming_each(server, tmp_path):
     base, _ = server
     refused = _refused_url()
     reg = _registry(tmp_path / "r.toml", {"toy.h5": PAYLOAD}, [refused, base + "/gone"])
-    result = CliRunner().invoke(main, ["download", "toy", "--dir", str(tmp_path / "d"),
+    result = CliRunner().invoke(main, ["download", "toy", "--out-dir", str(tmp_path / "d"),
                                        "--registry", str(reg)])
     line = _one_line_error(result)
     assert "connection refused" in line and "HTTP 404" in line
@@ -217,7 +217,7 @@ def test_interrupted_transfer_resumes_with_range(server, tmp_path):
     served.drop_after["/toy.h5"] = 50_000
     reg = _registry(tmp_path / "r.toml", {"toy.h5": PAYLOAD}, [base])
     folder = tmp_path / "d"
-    result = CliRunner().invoke(main, ["download", "toy", "--dir", str(folder),
+    result = CliRunner().invoke(main, ["download", "toy", "--out-dir", str(folder),
                                        "--registry", str(reg)])
     line = _one_line_error(result)
     assert "after 50000 of 204800 bytes" in line and "resume" in line
@@ -327,7 +327,7 @@ def test_unsafe_archive_is_refused_and_nothing_extracted(server, tmp_path, kind)
     served.files["/toy.tar.gz"] = archive
     reg = _registry(tmp_path / "r.toml", {"toy.tar.gz": archive}, [base])
     folder = tmp_path / "a" / "b"
-    result = CliRunner().invoke(main, ["download", "toy", "--dir", str(folder),
+    result = CliRunner().invoke(main, ["download", "toy", "--out-dir", str(folder),
                                        "--registry", str(reg)])
     line = _one_line_error(result)
     assert "outside the target folder" in line or "device or pipe" in line
@@ -349,7 +349,7 @@ def test_a_truncated_archive_is_one_line_and_removed(server, tmp_path):
     served.files["/toy.tar.gz"] = cut
     reg = _registry(tmp_path / "r.toml", {"toy.tar.gz": cut}, [base])
     folder = tmp_path / "d"
-    result = CliRunner().invoke(main, ["download", "toy", "--dir", str(folder),
+    result = CliRunner().invoke(main, ["download", "toy", "--out-dir", str(folder),
                                        "--registry", str(reg)])
     line = _one_line_error(result)
     assert "not a readable tar archive" in line and "EOFError" in line
@@ -444,7 +444,7 @@ def test_an_archive_past_the_extraction_limits_is_refused_and_kept(server, tmp_p
     limit = {"expansion": ["--max-expansion", "100"],
              "total": ["--max-extracted-gib", str(1_000_000 / 2**30)],
              "members": ["--max-members", "10"]}[kind]
-    args = ["download", "toy", "--dir", str(folder), "--registry", str(reg)]
+    args = ["download", "toy", "--out-dir", str(folder), "--registry", str(reg)]
     if kind == "expansion":  # below the 64 MiB that any archive may unpack to, set lower here
         from grasp_bench.publishing.download import ExtractLimits
 
@@ -467,7 +467,7 @@ def test_shipped_registry_is_valid_and_not_hosted():
     assert reg.names() == ["grasp_bench-small", "grasp_bench-thesis"]
     small = reg.resolve("grasp_bench-small")
     assert small.spec == "grasp_bench-small@0.6.0" and small.mirrors == ()
-    assert small.regenerate == "grasp-bench generate --preset small --out DIR"
+    assert small.regenerate == "grasp-bench generate --preset small --out-dir DIR"
     for e in reg.entries:
         preset = ROOT / "grasp_bench" / "presets" / f"generate-{e.name.split('-', 1)[1]}.toml"
         assert f'version = "{e.version}"' in preset.read_text()  # the version it writes
@@ -475,10 +475,10 @@ def test_shipped_registry_is_valid_and_not_hosted():
 
 
 def test_download_of_an_unhosted_version_says_how_to_regenerate(tmp_path):
-    result = CliRunner().invoke(main, ["download", "grasp_bench-small", "--dir", str(tmp_path)])
+    result = CliRunner().invoke(main, ["download", "grasp_bench-small", "--out-dir", str(tmp_path)])
     line = _one_line_error(result)
     assert "not hosted yet" in line
-    assert line.rstrip().endswith("grasp-bench generate --preset small --out DIR")
+    assert line.rstrip().endswith("grasp-bench generate --preset small --out-dir DIR")
     assert list(tmp_path.iterdir()) == []
 
 

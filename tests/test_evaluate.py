@@ -115,7 +115,7 @@ def test_score_pictures_and_json(tiny_dataset, tmp_path):
     path, _ = tiny_dataset
     pred = oracle_predictions(path, "test", tmp_path / "o.h5")
     r = CliRunner().invoke(main, ["score", str(pred), "--dataset", str(path), "--no-physics",
-                                  "--json", str(tmp_path / "s.json"), "--png",
+                                  "--out", str(tmp_path / "s.json"), "--png",
                                   str(tmp_path / "png")])
     assert r.exit_code == 0, r.output
     data = json.loads((tmp_path / "s.json").read_text())
@@ -333,7 +333,7 @@ def test_compare_two_files_on_the_same_clouds(tiny_dataset, tmp_path):
     for f, s in ((a, "a.json"), (b, "b.json")):
         (tmp_path / s).write_text(json.dumps(ev.score(f, physics=False)))
     r = CliRunner().invoke(main, ["compare", str(tmp_path / "a.json"), str(tmp_path / "b.json"),
-                                  "--json", str(tmp_path / "cmp.json")])
+                                  "--out", str(tmp_path / "cmp.json")])
     assert r.exit_code == 0, r.output
     cmp = json.loads((tmp_path / "cmp.json").read_text())
     assert cmp["metrics"]["correct"]["difference"] > 0  # the oracle classifies better

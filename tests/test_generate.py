@@ -56,10 +56,10 @@ def test_same_hash_twice_with_one_and_two_workers_and_on_dask(catalogue, tiny, t
 
 
 def _start_tiny(out: Path) -> tuple[subprocess.Popen, Path, list[str], dict[str, str]]:
-    """`grasp-bench generate --preset tiny --out OUT` started in a subprocess: the process,
+    """`grasp-bench generate --preset tiny --out-dir OUT` started in a subprocess: the process,
     its jobs folder, and the command and environment to run it again."""
     cmd = [sys.executable, "-m", "grasp_bench.cli", "generate", "--preset", "tiny",
-           "--out", str(out)]
+           "--out-dir", str(out)]
     env = {**os.environ, "GRASP_BENCH_NO_PROGRESS": "1"}
     proc = subprocess.Popen(cmd, env=env, cwd=ROOT, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)
@@ -166,7 +166,7 @@ def test_bad_names_seeds_and_counts_are_refused_when_the_preset_is_loaded(tmp_pa
         preset = tmp_path / "bad.toml"
         preset.write_text(line + "\n")
         r = CliRunner().invoke(main, ["generate", "--preset", str(preset),
-                                      "--out", str(tmp_path / "out")])
+                                      "--out-dir", str(tmp_path / "out")])
         assert r.exit_code == 2 and r.output.count("\n") == 1 and word in r.output, (
             line, r.output)
         assert not (tmp_path / "out").exists() and not (tmp_path / "escaped").exists()
@@ -213,7 +213,7 @@ def test_info_json_and_bad_presets(tiny):
     data = json.loads(r.output)
     assert data["provenance"]["content_hash"] == _hash(tiny[0])
     assert data["clouds"] == 24 and data["per_class"]["ball"] == {"train": 2, "test": 1}
-    r = runner.invoke(main, ["generate", "--preset", "huge", "--out", "x"])
+    r = runner.invoke(main, ["generate", "--preset", "huge", "--out-dir", "x"])
     assert r.exit_code == 2 and "valid presets are: novel, small, thesis, tiny" in r.output
     r = runner.invoke(main, ["info", "/no/such.h5"])
     assert r.exit_code == 2 and "no such dataset file" in r.output
@@ -241,7 +241,7 @@ def test_real_captures_folder_becomes_a_dataset(catalogue, tmp_path):
         'name = "lab-real"\n\n[[capture]]\nfile = "can.pcd"\nlabel = "vertical_cylinder"\n\n'
         '[[capture]]\nfile = "ball.png"\nlabel = "ball"\nintrinsics = "k.json"\n'
         'split = "train"\n')
-    r = CliRunner().invoke(main, ["generate", "--real", str(folder), "--out", str(tmp_path),
+    r = CliRunner().invoke(main, ["generate", "--real", str(folder), "--out-dir", str(tmp_path),
                                   "--json"])
     assert r.exit_code == 0, r.output
     arrays, attrs = read(tmp_path / "lab-real-v0.1.0.h5")
@@ -250,14 +250,14 @@ def test_real_captures_folder_becomes_a_dataset(catalogue, tmp_path):
     assert attrs["collision_mesh"] == "cloud"
     assert len(arrays["grasps"]["fitness"]) == 240 and (arrays["grasps"]["physics"] == -1).all()
     (folder / "manifest.toml").write_text('[[capture]]\nfile = "can.pcd"\nlabel = "mug"\n')
-    bad = CliRunner().invoke(main, ["generate", "--real", str(folder), "--out", str(tmp_path)])
+    bad = CliRunner().invoke(main, ["generate", "--real", str(folder), "--out-dir", str(tmp_path)])
     assert bad.exit_code == 2 and "is not one of" in bad.output
 
 
 def test_unwritable_output_is_a_one_line_error(tmp_path):
     blocker = tmp_path / "a_file"
     blocker.write_text("not a folder")
-    r = CliRunner().invoke(main, ["generate", "--preset", "tiny", "--out", str(blocker / "d")])
+    r = CliRunner().invoke(main, ["generate", "--preset", "tiny", "--out-dir", str(blocker / "d")])
     assert r.exit_code == 2
     assert r.output.startswith("error: cannot write under") and r.output.count("\n") == 1
 

@@ -60,7 +60,7 @@ def test_every_command_refuses_a_changed_dataset_in_one_line(changed, tiny_datas
         "reference": ["reference", "oracle", "--dataset", str(changed),
                       "--out", str(tmp_path / "r.h5")],
         "baseline": ["baseline", "graspcaps", "--preset", "tiny", "--dataset", str(changed),
-                     "--out", str(tmp_path / "runs")],
+                     "--out-dir", str(tmp_path / "runs")],
     }[command]
     r = CliRunner().invoke(main, args)
     assert r.exit_code == 2, r.output

@@ -76,7 +76,7 @@ def test_import_keeps_good_meshes_and_reports_broken(mixed_folder, tmp_path):
 
 def test_import_cli_one_line_per_broken_file(mixed_folder, tmp_path):
     result = CliRunner().invoke(main, ["objects", "import", str(mixed_folder),
-                                       "--out", str(tmp_path / "out")])
+                                       "--out-dir", str(tmp_path / "out")])
     assert result.exit_code == 0, result.output
     refused = [line for line in result.stderr.splitlines() if line.startswith("refused ")]
     assert len(refused) == 4 and len(result.stderr.splitlines()) == 4  # each said once
@@ -91,18 +91,18 @@ def test_import_cli_one_line_per_broken_file(mixed_folder, tmp_path):
 
 
 def test_labels_report_on_a_set_the_catalogue_lacks_is_refused(mixed_folder, tmp_path):
-    """An imported catalogue holds only the set "imported": the default --objects catalogue
+    """An imported catalogue holds only the set "imported": the default --set catalogue
     selects nothing, which is an error naming the sets there, not a report of nan."""
     out = tmp_path / "out"
-    CliRunner().invoke(main, ["objects", "import", str(mixed_folder), "--out", str(out)])
+    CliRunner().invoke(main, ["objects", "import", str(mixed_folder), "--out-dir", str(out)])
     r = CliRunner().invoke(main, ["labels", "report", "--catalogue", str(out),
-                                  "--out", str(tmp_path / "report")])
+                                  "--out-dir", str(tmp_path / "report")])
     assert r.exit_code == 2 and r.stderr.count("\n") == 1, r.output
     assert "no objects of set 'catalogue'" in r.stderr and "imported" in r.stderr
     assert not (tmp_path / "report").exists()
     r = CliRunner().invoke(main, ["labels", "report", "--catalogue", str(out), "--top", "0",
-                                  "--spread", "0", "--objects", "imported",
-                                  "--out", str(tmp_path / "report")])
+                                  "--spread", "0", "--set", "imported",
+                                  "--out-dir", str(tmp_path / "report")])
     assert r.exit_code == 2 and "try no grasps" in r.stderr
 
 
@@ -110,7 +110,7 @@ def test_import_without_manifest_is_a_clear_error(tmp_path):
     (tmp_path / "a.stl").write_bytes(b"")
     with pytest.raises(ConfigError, match="missing import manifest"):
         import_meshes(tmp_path, tmp_path / "out")
-    result = CliRunner().invoke(main, ["objects", "import", str(tmp_path), "--out",
+    result = CliRunner().invoke(main, ["objects", "import", str(tmp_path), "--out-dir",
                                        str(tmp_path / "o")])
     assert result.exit_code == 2
     assert result.stderr.startswith("error: ") and len(result.stderr.splitlines()) == 1
@@ -162,7 +162,7 @@ def test_a_bottle_stored_standing_stays_standing_as_is(tmp_path, pose, standing)
     (folder / "manifest.toml").write_text(
         f'pose = "{pose}"\n[[objects]]\nfile = "bottle.stl"\nclass = "vertical_cylinder"\n'
         'mass = 0.25\n')
-    r = CliRunner().invoke(main, ["objects", "import", str(folder), "--out",
+    r = CliRunner().invoke(main, ["objects", "import", str(folder), "--out-dir",
                                   str(tmp_path / "out"), "--json"])
     assert r.exit_code == 0, r.output
     entry = Catalogue.load(tmp_path / "out").entries[0]

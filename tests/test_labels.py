@@ -38,8 +38,8 @@ def test_labels_show_and_report_cli(tmp_path):
     assert r.exit_code == 0, r.output
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     out = tmp_path / "report"
-    r = runner.invoke(main, ["labels", "report", "--objects", "novel", "--per-class", "1",
-                             "--top", "2", "--spread", "1", "--out", str(out)])
+    r = runner.invoke(main, ["labels", "report", "--set", "novel", "--per-class", "1",
+                             "--top", "2", "--spread", "1", "--out-dir", str(out)])
     assert r.exit_code == 0, r.output
     report = json.loads((out / "report.json").read_text())
     assert report["trials"] == len(json.loads((out / "trials.json").read_text())) > 0

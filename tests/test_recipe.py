@@ -1,6 +1,6 @@
 """Recipes under fuzzing: a generate preset (with the capture and labeller presets it names)
 and a real-capture manifest, written with random keys and values, either load into a config
-whose output stays inside ``--out`` and whose counts are inside their bounds, or are refused
+whose output stays inside ``--out-dir`` and whose counts are inside their bounds, or are refused
 with one line (exit 2 at the command line); never a traceback."""
 
 from __future__ import annotations
@@ -135,7 +135,7 @@ def test_at_the_command_line_a_broken_preset_is_one_line(tmp_path, text):
     preset = tmp_path / "p.toml"
     preset.write_bytes(text)
     r = CliRunner().invoke(main, ["generate", "--preset", str(preset),
-                                  "--out", str(tmp_path / "out")])
+                                  "--out-dir", str(tmp_path / "out")])
     assert r.exit_code == 2 and r.output.startswith("error: ") and r.output.count("\n") == 1, (
         r.output)
     assert not (tmp_path / "out").exists()

@@ -99,7 +99,7 @@ def test_card_describes_the_dataset(dataset, tmp_path):
                   "| master seed | 2023 |", "4 clouds of 2 objects", "| bowl | 1 | 1 | 0 |",
                   "| box | 1 | 1 | 0 |",
                   "MIT", "@misc{grasp_bench-tiny-0.1.0,", "@mastersthesis{graspcaps_thesis,",
-                  "grasp-bench generate --preset tiny --out DIR",
+                  "grasp-bench generate --preset tiny --out-dir DIR",
                   "grasp-bench verify DIR/grasp_bench-tiny-v0.1.0.h5"):
         assert str(value) in card, value
     assert str(dataset.parent) not in card  # nothing of where it was released from
@@ -139,7 +139,7 @@ def test_entry_loads_and_the_archive_downloads_from_127_0_0_1(dataset, tmp_path)
         assert (f.name, f.size, f.sha256) == (archive.name, archive.stat().st_size,
                                               _sha(archive))
         assert e.content_hash == info(dataset)["provenance"]["content_hash"]
-        assert e.regenerate == "grasp-bench generate --preset tiny --out DIR"
+        assert e.regenerate == "grasp-bench generate --preset tiny --out-dir DIR"
         got = download("grasp_bench-tiny@0.1.0", tmp_path / "data", registry=reg_path)
     finally:
         httpd.shutdown()

@@ -144,7 +144,7 @@ def test_import_repairs_a_pinched_scan_and_refuses_once(tmp_path):
     (folder / "manifest.toml").write_text(
         "".join(f'[[objects]]\nfile = "{f}"\nclass = "box"\n' for f in
                 ("pinched.stl", "holed.obj", "sheet.obj")))
-    r = CliRunner().invoke(main, ["objects", "import", str(folder), "--out",
+    r = CliRunner().invoke(main, ["objects", "import", str(folder), "--out-dir",
                                   str(tmp_path / "out")])
     assert r.exit_code == 0, r.output
     assert "imported 2 mesh(es)" in r.stdout

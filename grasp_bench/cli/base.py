@@ -1,10 +1,9 @@
-"""The command group every command joins, its error handling and the options the commands
-share."""
+"""The command group every command joins, its error handling, and the JSON writer of
+``--json``."""
 
 from __future__ import annotations
 
 import json
-from pathlib import Path
 from typing import Any
 
 import click
@@ -15,7 +14,7 @@ from grasp_bench.errors import GraspBenchError
 EXIT_USER_ERROR = 2
 
 
-class _Group(click.Group):
+class Group(click.Group):
     """A click group that turns GraspBenchError into one line and exit code 2."""
 
     def invoke(self, ctx: click.Context) -> Any:
@@ -29,7 +28,7 @@ class _Group(click.Group):
             ctx.exit(130)
 
 
-@click.group(cls=_Group)
+@click.group(cls=Group)
 @click.version_option(__version__, prog_name="grasp-bench")
 @click.option("-v", "--verbose", count=True, help="More log output (-v info, -vv debug).")
 def main(verbose: int) -> None:
@@ -39,11 +38,6 @@ def main(verbose: int) -> None:
     configure(verbose)
 
 
-def _emit_json(data: Any) -> None:
+def echo_json(data: Any) -> None:
+    """Print ``data`` as indented JSON on stdout (what ``--json`` prints)."""
     click.echo(json.dumps(data, indent=1))
-
-
-catalogue_option = click.option(
-    "--catalogue", "catalogue_dir", type=click.Path(file_okay=False, path_type=Path),
-    default=None, help="Catalogue folder (default: the committed object_meshes/).",
-)

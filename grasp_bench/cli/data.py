@@ -7,27 +7,30 @@ from pathlib import Path
 
 import click
 
-from grasp_bench.cli.base import (
-    _emit_json,
+from grasp_bench.cli.base import echo_json, main
+from grasp_bench.cli.options import (
     catalogue_option,
-    main,
+    json_option,
+    out_dir,
+    out_file,
+    preset_option,
+    seed_option,
+    workers_option,
 )
 
 
 @main.command("generate")
-@click.option("--preset", default="tiny", show_default=True,
-              help="Dataset preset name (tiny, small, thesis, novel) or a TOML file.")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=Path("datasets"),
-              show_default=True, help="Folder for NAME-vVERSION.h5 (and its .work/ folder).")
+@preset_option("Dataset preset name (tiny, small, thesis, novel) or a TOML file.",
+               default="tiny")
+@out_dir("Folder for NAME-vVERSION.h5 (and its .work/ folder).", default=Path("datasets"))
 @catalogue_option
-@click.option("--workers", type=click.IntRange(1, 1024), default=1, show_default=True,
-              help="Local worker processes.")
+@workers_option("Local worker processes (the file is the same for any number).")
 @click.option("--scheduler", default=None,
               help="Dask scheduler address (tcp://HOST:PORT): run the jobs on that cluster.")
 @click.option("--real", "real", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Instead of a preset: a folder of real captures with a manifest.toml.")
-@click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
-def generate_cmd(preset: str, out: Path, catalogue_dir: Path | None, workers: int,
+@json_option
+def generate_cmd(preset: str, out_dir: Path, catalogue_dir: Path | None, workers: int,
                  scheduler: str | None, real: Path | None, as_json: bool) -> None:
     """Generate a dataset from a preset (captures, labels, physics checks) or from a folder
     of real captures, into one HDF5 file. Stopped and started again with the same command,
@@ -40,14 +43,14 @@ def generate_cmd(preset: str, out: Path, catalogue_dir: Path | None, workers: in
 
     runner = Runner(workers, scheduler)
     if real is not None:
-        path, summary = generate_real(real, out, runner=runner)
+        path, summary = generate_real(real, out_dir, runner=runner)
     else:
         path, summary = generate(Catalogue.load(catalogue_dir), load_generate_config(preset),
-                                 out, runner=runner)
+                                 out_dir, runner=runner)
     if real is None:
         _published(path, summary)
     if as_json:
-        _emit_json(summary)
+        echo_json(summary)
         return
     click.echo(f"wrote {path}: {summary['clouds']} clouds of {summary['objects']} objects "
                f"({summary['filled']} topped up; {summary['captures_discarded']} of "
@@ -83,14 +86,14 @@ def _published(path: Path, summary: dict) -> None:
 
 @main.command("info")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--json", "as_json", is_flag=True, help="Print as JSON.")
+@json_option
 def info_cmd(file: Path, as_json: bool) -> None:
     """Provenance, counts and statistics of a dataset file."""
     from grasp_bench.data.summary import info
 
     data = info(file)
     if as_json:
-        _emit_json(data)
+        echo_json(data)
         return
     p = data["provenance"]
     click.echo(f"{p['dataset_name']} v{p['dataset_version']} (schema {p['schema_version']}, "
@@ -106,9 +109,9 @@ def info_cmd(file: Path, as_json: bool) -> None:
 
 @main.command("verify")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--samples", type=click.IntRange(min=1), default=5, show_default=True)
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
-              help="Which samples (a seed for choosing them).")
+@click.option("--samples", type=click.IntRange(min=1), default=5, show_default=True,
+              help="Clouds to regenerate and compare.")
+@seed_option("Which samples (a seed for choosing them).")
 @catalogue_option
 def verify_cmd(file: Path, samples: int, seed: int, catalogue_dir: Path | None) -> None:
     """Regenerate random samples of a dataset from its recorded recipe and compare bytes."""
@@ -127,8 +130,7 @@ def verify_cmd(file: Path, samples: int, seed: int, catalogue_dir: Path | None) 
 
 
 @main.command("schema")
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), default=None,
-              help="Write the layout document here (docs/SCHEMA.md); default: print it.")
+@out_file("Write the layout document here (docs/SCHEMA.md); default: print it.")
 def schema_cmd(out: Path | None) -> None:
     """The dataset file layout, as markdown."""
     from grasp_bench.data.schema import schema_markdown

@@ -6,21 +6,14 @@ from pathlib import Path
 
 import click
 
-from grasp_bench.cli.base import (
-    main,
-)
-
-registry_option = click.option(
-    "--registry", "registry_file", type=click.Path(dir_okay=False, path_type=Path),
-    default=None, help="Registry TOML to use instead of the one shipped with grasp_bench.",
-)
+from grasp_bench.cli.base import main
+from grasp_bench.cli.options import out_dir, registry_option
 
 
 @main.command("download")
 @click.argument("spec", metavar="NAME[@VERSION]")
-@click.option("--dir", "folder", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("datasets"), show_default=True,
-              help="Folder for the files (archives are extracted into DIR/NAME-vVERSION/).")
+@out_dir("Folder for the files (archives are extracted into DIR/NAME-vVERSION/).",
+         default=Path("datasets"))
 @registry_option
 @click.option("--max-extracted-gib", type=click.FloatRange(min=0, min_open=True),
               default=64.0, show_default=True, help="An archive may unpack to at most this.")
@@ -28,14 +21,14 @@ registry_option = click.option(
               show_default=True, help="... and to at most this many times its own size.")
 @click.option("--max-members", type=click.IntRange(min=1), default=100_000,
               show_default=True, help="An archive may hold at most this many members.")
-def download_cmd(spec: str, folder: Path, registry_file: Path | None, max_extracted_gib: float,
+def download_cmd(spec: str, out_dir: Path, registry_file: Path | None, max_extracted_gib: float,
                  max_expansion: float, max_members: int) -> None:
     """Download a published dataset version (NAME alone: its newest), verify every sha256,
     and extract archives safely. An interrupted transfer resumes when run again."""
     from grasp_bench.publishing.download import ExtractLimits, download
 
     limits = ExtractLimits(int(max_extracted_gib * 2**30), max_expansion, max_members)
-    path = download(spec, folder, registry=registry_file, limits=limits)
+    path = download(spec, out_dir, registry=registry_file, limits=limits)
     click.echo(f"{spec}: verified; {path}")
 
 
@@ -51,14 +44,13 @@ def cite_cmd(spec: str, registry_file: Path | None) -> None:
 
 @main.command("release")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path), default=None,
-              help="Folder for NAME-vVERSION.tar.gz (default: FILE's folder).")
-def release_cmd(file: Path, out: Path | None) -> None:
+@out_dir("Folder for NAME-vVERSION.tar.gz (default: FILE's folder).")
+def release_cmd(file: Path, out_dir: Path | None) -> None:
     """Pack a dataset file and its card into a deterministic NAME-vVERSION.tar.gz, and print
     the registry entry (TOML, on stdout) that publishes it."""
     from grasp_bench.publishing.release import release
 
-    archive, entry = release(file, file.parent if out is None else out)
+    archive, entry = release(file, file.parent if out_dir is None else out_dir)
     click.echo(entry, nl=False)
     click.echo(f"wrote {archive}", err=True)
 

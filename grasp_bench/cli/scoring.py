@@ -8,24 +8,27 @@ from typing import Any
 
 import click
 
-from grasp_bench.cli.base import (
-    _emit_json,
-    _Group,
+from grasp_bench.cli.base import Group, echo_json, main
+from grasp_bench.cli.options import (
     catalogue_option,
-    main,
+    dataset_option,
+    json_option,
+    out_dir,
+    out_file,
+    preset_option,
+    seed_option,
+    split_option,
+    workers_option,
 )
 from grasp_bench.errors import GraspBenchError
 
-workers_option = click.option("--workers", type=click.IntRange(1, 256), default=1,
-                              show_default=True, help="Local processes for the physics trials.")
+physics_workers_option = workers_option("Local processes for the physics trials.")
 
 
 @main.command("score")
 @click.argument("predictions", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--dataset", "dataset", type=click.Path(dir_okay=False, path_type=Path),
-              required=True, help="The dataset file the predictions answer.")
-@click.option("--split", type=click.Choice(["train", "test", "novel"]), default="test",
-              show_default=True)
+@dataset_option("The dataset file the predictions answer.")
+@split_option("The dataset split the predictions answer.")
 @click.option("--physics/--no-physics", default=True, show_default=True,
               help="Execute each cloud's ranked grasps in pybullet.")
 @click.option("--robust-k", type=click.IntRange(1, 100), default=5, show_default=True,
@@ -36,15 +39,16 @@ workers_option = click.option("--workers", type=click.IntRange(1, 256), default=
               show_default=True, help="Execution error in rotation (degrees).")
 @click.option("--top-k", "precision_k", type=click.IntRange(1, 20), default=5,
               show_default=True, help="Ranked grasps executed for the precision of the top k.")
-@workers_option
+@physics_workers_option
 @catalogue_option
-@click.option("--json", "json_out", type=click.Path(dir_okay=False, path_type=Path),
-              default=None, help="Also write every metric to this JSON file.")
+@out_file("Also write every metric (per-cloud rows included) to this JSON file.")
+@json_option
 @click.option("--png", "png_dir", type=click.Path(file_okay=False, path_type=Path),
               default=None, help="Also draw confusion.png and per_class.png in this folder.")
 def score_cmd(predictions: Path, dataset: Path, split: str, physics: bool, robust_k: int,
               position_error: float, rotation_error: float, precision_k: int, workers: int,
-              catalogue_dir: Path | None, json_out: Path | None, png_dir: Path | None) -> None:
+              catalogue_dir: Path | None, out: Path | None, as_json: bool,
+              png_dir: Path | None) -> None:
     """Validate predictions.h5 against the dataset split and score it."""
     from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.runner import Runner
@@ -61,24 +65,20 @@ def score_cmd(predictions: Path, dataset: Path, split: str, physics: bool, robus
         r = ev.score(predictions, catalogue=cat, cfg=cfg, runner=runner)
     finally:
         runner.close()
-    click.echo(score_table(r))
-    if json_out is not None:
-        write_atomic(json_out, score_json(r))
+    click.echo(score_json(r) if as_json else score_table(r))
+    if out is not None:
+        write_atomic(out, score_json(r))
     if png_dir is not None:
         for path in score_plots(r, png_dir):
-            click.echo(f"wrote {path}")
+            click.echo(f"wrote {path}", err=as_json)
 
 
 @main.command("reference")
 @click.argument("name", type=click.Choice(["oracle", "heuristic", "random", "constant"]))
-@click.option("--dataset", "dataset", type=click.Path(dir_okay=False, path_type=Path),
-              required=True, help="The dataset file to answer.")
-@click.option("--split", type=click.Choice(["train", "test", "novel"]), default="test",
-              show_default=True)
-@click.option("--out", type=click.Path(dir_okay=False, path_type=Path), required=True,
-              help="The predictions file to write.")
-@click.option("--seed", type=click.IntRange(min=0), default=0, show_default=True,
-              help="Seed of the random reference.")
+@dataset_option("The dataset file to answer.")
+@split_option("The dataset split to answer.")
+@out_file("The predictions file to write.", required=True)
+@seed_option("Seed of the random reference.")
 def reference_cmd(name: str, dataset: Path, split: str, out: Path, seed: int) -> None:
     """Write a reference's predictions (oracle: the labels; heuristic: a top-down rule;
     random; constant), to be scored and entered like any model's."""
@@ -90,18 +90,17 @@ def reference_cmd(name: str, dataset: Path, split: str, out: Path, seed: int) ->
 @main.command("compare")
 @click.argument("a", type=click.Path(dir_okay=False, path_type=Path))
 @click.argument("b", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("--dataset", "dataset", type=click.Path(dir_okay=False, path_type=Path),
-              default=None, help="The dataset file (needed when A or B is a predictions file).")
-@click.option("--split", type=click.Choice(["train", "test", "novel"]), default="test",
-              show_default=True)
-@workers_option
+@dataset_option("The dataset file (needed when A or B is a predictions file).",
+                required=False)
+@split_option("The dataset split A and B answer.")
+@physics_workers_option
 @catalogue_option
-@click.option("--json", "json_out", type=click.Path(dir_okay=False, path_type=Path),
-              default=None, help="Also write the comparison to this JSON file.")
+@out_file("Also write the comparison to this JSON file.")
+@json_option
 def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int,
-                catalogue_dir: Path | None, json_out: Path | None) -> None:
+                catalogue_dir: Path | None, out: Path | None, as_json: bool) -> None:
     """Compare two models on the same clouds: A and B are predictions files (scored here) or
-    score JSON files (`score --json`)."""
+    score JSON files (`score --out FILE`)."""
     from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.runner import Runner
     from grasp_bench.files import write_atomic
@@ -127,12 +126,15 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
     finally:
         runner.close()
     result = compare(scores[0], scores[1])
-    click.echo(compare_table(result))
-    if json_out is not None:
-        write_atomic(json_out, json.dumps(result, indent=1))
+    if as_json:
+        echo_json(result)
+    else:
+        click.echo(compare_table(result))
+    if out is not None:
+        write_atomic(out, json.dumps(result, indent=1))
 
 
-@main.group("leaderboard", cls=_Group, invoke_without_command=True)
+@main.group("leaderboard", cls=Group, invoke_without_command=True)
 @click.option("--entries", "entries_dir", type=click.Path(file_okay=False, path_type=Path),
               default=None, help="Entries folder (default: leaderboard/entries in the current "
                                  "folder, as in a checkout of the repository).")
@@ -169,7 +171,7 @@ def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None,
               help="The model's number of trainable parameters (0 for a reference row).")
 @click.option("--command", "command", required=True,
               help="The exact command that made the predictions (with {seed} for the seed).")
-@click.option("--preset", default="", help="The model's preset, shown beside its name.")
+@preset_option("The model's preset, shown beside its name.", default="", metavar="NAME")
 @click.option("--notes", default="", help="A line on anything a reader should know.")
 @click.option("--plot", "plots", multiple=True,
               help="A committed plot to link from the page (a path from the page's folder, "
@@ -177,7 +179,7 @@ def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None,
 @click.pass_obj
 def leaderboard_add(entries_dir: Path, scores: tuple[Path, ...], seeds: str, parameters: int,
                     command: str, preset: str, notes: str, plots: tuple[str, ...]) -> None:
-    """Average score JSON files (one per seed, from `grasp-bench score --json`) into one
+    """Average score JSON files (one per seed, from `grasp-bench score --out FILE`) into one
     entry, then regenerate the pages."""
     from grasp_bench.scoring.leaderboard import make_entry, render, write_entry
 
@@ -203,26 +205,21 @@ def _baselines() -> dict[str, Any]:
 
 @main.command("baseline")
 @click.argument("name")
-@click.option("--preset", default="tiny", show_default=True,
-              help="The baseline's preset (tiny, cpu-small, cpu, thesis for the reference ones).")
-@click.option("--dataset", "dataset", type=click.Path(dir_okay=False, path_type=Path),
-              required=True, help="The dataset file to train on and predict.")
-@click.option("--out", type=click.Path(file_okay=False, path_type=Path),
-              default=Path("runs"), show_default=True,
-              help="Folder for the checkpoint and predictions.h5.")
+@preset_option("The baseline's preset (tiny, cpu-small, cpu, thesis for the reference ones).",
+               default="tiny", metavar="NAME")
+@dataset_option("The dataset file to train on and predict.")
+@out_dir("Folder for the checkpoint and predictions.h5.", default=Path("runs"))
 @click.option("--device", default="cpu", show_default=True, help="cpu or cuda.")
 @click.option("--checkpoint", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Load this checkpoint instead of training.")
 @click.option("--force", is_flag=True, help="Use a checkpoint trained on another dataset.")
-@click.option("--split", type=click.Choice(["train", "test", "novel"]), default="test",
-              show_default=True, help="The split to predict.")
-@click.option("--seed", type=click.IntRange(min=0), default=None,
-              help="Training seed (default: the preset's); names the output files.")
+@split_option("The dataset split to predict.")
+@seed_option("Training seed (default: the preset's); names the output files.", default=None)
 @click.option("--select", "select", multiple=True, metavar="KEY=VALUE",
               help="Replace a grasp selection setting of the preset for the prediction "
                    "(candidates, top_k, tip_drop, centre_weight; repeatable), e.g. "
                    "--select tip_drop=0 --select centre_weight=1.")
-def baseline_cmd(name: str, preset: str, dataset: Path, out: Path, device: str,
+def baseline_cmd(name: str, preset: str, dataset: Path, out_dir: Path, device: str,
                  checkpoint: Path | None, force: bool, split: str, seed: int | None,
                  select: tuple[str, ...]) -> None:
     """Train (or load) baseline NAME, predict a split, and report its accuracies. Baselines
@@ -236,7 +233,7 @@ def baseline_cmd(name: str, preset: str, dataset: Path, out: Path, device: str,
     if bad:
         raise GraspBenchError(f"--select {bad[0]!r}: expected KEY=VALUE, e.g. centre_weight=1")
     extra = {"selection": {k: v for k, _, v in pairs}} if select else {}
-    result = found[name].load()(preset=preset, dataset=dataset, out=out, device=device,
+    result = found[name].load()(preset=preset, dataset=dataset, out=out_dir, device=device,
                                 checkpoint=checkpoint, force=force, split=split, seed=seed,
                                 **extra)
-    _emit_json(result)
+    echo_json(result)

@@ -77,7 +77,7 @@ def check_work(work: Path, config_json: str) -> None:
         diffs = sorted(_diff(old, new))
         raise ConfigError(f"{work} was started with other settings ({', '.join(diffs[:6])}"
                           f"{' ...' if len(diffs) > 6 else ''}); use the same settings to "
-                          "resume, or another --out")
+                          "resume, or another --out-dir")
 
 
 def _diff(a: Any, b: Any, where: str = "") -> Iterable[str]:
@@ -101,7 +101,7 @@ def work_lock(work: Path, out: Path) -> Iterator[None]:
         except BlockingIOError:
             raise GraspBenchError(f"another generation is writing {out} (it holds "
                                   f"{work / 'lock'}); wait for it to finish, or use another "
-                                  "--out") from None
+                                  "--out-dir") from None
         try:
             yield
         finally:
@@ -137,10 +137,48 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
     if not by_class:
         raise ConfigError(f"no objects of set {cfg.objects!r} in catalogue {catalogue.root}")
     base = (str(catalogue.root), str(work), config_json)
-
     stages: dict[str, float] = {}
-    t_stage = time.perf_counter()
-    # Captures: rounds of indices until every class has per_class usable clouds.
+    with _stage_time(stages, "captures"):
+        rounds, usable, settled = _capture_rounds(runner, base, by_class, cfg)
+        chosen = _choose(by_class, rounds, usable, cfg, float(res.splits["train_fraction"]))
+        unsettled = _warn_of_shortfalls(by_class, chosen, settled, cfg)
+    # Labels, the verification of each cloud's best, then the physics sample.
+    grasping = [key for key, row in chosen.items() if row["grasping"]]
+    with _stage_time(stages, "labels"):
+        runner.map(label_job, [(*base, job_id(n, i)) for n, i in grasping], "labels")
+    with _stage_time(stages, "verify"):
+        if cfg.verify_candidates:
+            runner.map(verify_job, [(*base, job_id(n, i)) for n, i in grasping], "verify")
+    with _stage_time(stages, "physics"):
+        phys = physics_rows(work, grasping, chosen, cfg)
+        # A row the verification executed has its outcome (the same seed): not run again.
+        verified = verified_rows(work, grasping) if cfg.verify_candidates else {}
+        runner.map(physics_job, [(*base, job_id(n, i, [r])) for (n, i), rows in phys.items()
+                                 for r in rows if r not in verified.get((n, i), {})], "physics")
+    with _stage_time(stages, "assemble"):
+        arrays = assemble(catalogue, work, by_class, chosen, phys, verified)
+        _write_dataset(out, arrays, cfg, config_json, res.label.collision_mesh, catalogue)
+    summary = summarise(arrays, usable, time.perf_counter() - t0)
+    summary["stage_s"] = {k: round(v, 1) for k, v in stages.items()}
+    summary["unsettled"] = len(unsettled)
+    summary["file"] = str(out)
+    return out, summary
+
+
+@contextlib.contextmanager
+def _stage_time(stages: dict[str, float], name: str) -> Iterator[None]:
+    """Add the seconds the block takes to ``stages[name]`` (for the summary)."""
+    t0 = time.perf_counter()
+    yield
+    stages[name] = time.perf_counter() - t0
+
+
+def _capture_rounds(runner: Runner, base: tuple[str, str, str], by_class: dict[str, list[str]],
+                    cfg: GenerateConfig) -> tuple[dict[str, int], dict[tuple[str, int], bool],
+                                                  dict[tuple[str, int], bool]]:
+    """Capture rounds of indices until every class has ``per_class`` usable clouds (or
+    ``max_extra_rounds`` more rounds were made). Returns the rounds made per class, and per
+    (object, index) whether the capture is usable and whether the object had settled."""
     usable: dict[tuple[str, int], bool] = {}
     settled: dict[tuple[str, int], bool] = {}
     rounds = {c: math.ceil(cfg.per_class / len(n)) for c, n in by_class.items()}
@@ -161,7 +199,14 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
             # Enough rounds for the shortfall at this class's discard rate so far.
             rate = have[c] / max(rounds[c] * len(by_class[c]), 1)
             rounds[c] += max(1, math.ceil(missing / max(rate, 0.05) / len(by_class[c])))
-    chosen = _choose(by_class, rounds, usable, cfg, float(res.splits["train_fraction"]))
+    return rounds, usable, settled
+
+
+def _warn_of_shortfalls(by_class: dict[str, list[str]],
+                        chosen: dict[tuple[str, int], dict[str, Any]],
+                        settled: dict[tuple[str, int], bool], cfg: GenerateConfig) -> list[str]:
+    """Log the classes short of ``per_class`` clouds and the clouds whose object had not
+    settled; return the latter as ``"object/index"``."""
     for c in by_class:
         got = sum(1 for v in chosen.values() if v["class"] == c)
         if got < cfg.per_class:
@@ -174,40 +219,20 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
         log.warning("%d of %d clouds show an object that had not settled in its drop (%s%s)",
                     len(unsettled), len(chosen), ", ".join(unsettled[:5]),
                     " ..." if len(unsettled) > 5 else "")
-    stages["captures"] = time.perf_counter() - t_stage
-    t_stage = time.perf_counter()
+    return unsettled
 
-    # Labels, the verification of each cloud's best, then the physics sample.
-    grasping = [key for key, row in chosen.items() if row["grasping"]]
-    runner.map(label_job, [(*base, job_id(n, i)) for n, i in grasping], "labels")
-    stages["labels"] = time.perf_counter() - t_stage
-    t_stage = time.perf_counter()
-    if cfg.verify_candidates:
-        runner.map(verify_job, [(*base, job_id(n, i)) for n, i in grasping], "verify")
-    stages["verify"] = time.perf_counter() - t_stage
-    t_stage = time.perf_counter()
-    phys = physics_rows(work, grasping, chosen, cfg)
-    # A row the verification executed has its outcome (the same seed): not run again.
-    verified = verified_rows(work, grasping) if cfg.verify_candidates else {}
-    runner.map(physics_job, [(*base, job_id(n, i, [r])) for (n, i), rows in phys.items()
-                             for r in rows if r not in verified.get((n, i), {})], "physics")
-    stages["physics"] = time.perf_counter() - t_stage
-    t_stage = time.perf_counter()
-    arrays = assemble(catalogue, work, by_class, chosen, phys, verified)
+
+def _write_dataset(out: Path, arrays: dict[str, Any], cfg: GenerateConfig, config_json: str,
+                   collision_mesh: str, catalogue: Catalogue) -> None:
+    """Write the assembled arrays to ``out`` with the provenance attributes and, so that
+    score and verify need only the file, its objects' catalogue files."""
     from grasp_bench.data.carried import embedded_files
     from grasp_bench.data.h5io import write
 
-    # The file carries its objects' catalogue files, so that score and verify need only it.
     names = [n.decode() for n in arrays["objects"]["name"]]
     write(out, arrays, dataset_attrs(cfg.name, cfg.version, config_json, cfg.master_seed,
-                                     res.label.collision_mesh, catalogue),
+                                     collision_mesh, catalogue),
           files=embedded_files(catalogue, names))
-    stages["assemble"] = time.perf_counter() - t_stage
-    summary = summarise(arrays, usable, time.perf_counter() - t0)
-    summary["stage_s"] = {k: round(v, 1) for k, v in stages.items()}
-    summary["unsettled"] = len(unsettled)
-    summary["file"] = str(out)
-    return out, summary
 
 
 def _choose(by_class: dict[str, list[str]], rounds: dict[str, int],

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     pass
 
 
-#: A dataset name and version: plain file-name tokens, so NAME-vVERSION.h5 stays in --out.
+#: A dataset name and version: plain file-name tokens, so NAME-vVERSION.h5 stays in --out-dir.
 NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
 VERSION = re.compile(r"[0-9]{1,6}\.[0-9]{1,6}\.[0-9]{1,6}")
 

@@ -109,14 +109,14 @@ def dataset_card(data: dict[str, Any], file_name: str, size: int, sha256: str,
     stem = f"{name}-v{version}"
     if preset is not None:
         lines += [f"The recorded config is the shipped preset `{preset}`:", "", "```",
-                  f"grasp-bench generate --preset {preset} --out DIR",
+                  f"grasp-bench generate --preset {preset} --out-dir DIR",
                   f"grasp-bench verify DIR/{stem}.h5", "```"]
     else:
         gen = tomli_w.dumps(data["generate"]).rstrip()
         lines += ["No preset shipped with this grasp_bench has the recorded config hash. The "
                   "full config is the file's root attribute `config_json`; its generate "
                   "section is below. Save it as `recipe.toml` and run "
-                  "`grasp-bench generate --preset recipe.toml --out DIR` (its capture and "
+                  "`grasp-bench generate --preset recipe.toml --out-dir DIR` (its capture and "
                   "labeller presets must be unchanged, as the config hash checks).", "",
                   "```toml", gen, "```"]
     lines += ["", f"With grasp_bench at git `{p['git_revision']}` and the libraries pinned in "
@@ -219,7 +219,7 @@ def release(h5_path: str | Path, out_dir: str | Path) -> tuple[Path, str]:
     name, version = str(p["dataset_name"]), str(p["dataset_version"])
     _check_publishable(h5, name, version)
     preset = matching_preset(p["config_hash"])
-    regenerate = f"grasp-bench generate --preset {preset} --out DIR" if preset else ""
+    regenerate = f"grasp-bench generate --preset {preset} --out-dir DIR" if preset else ""
     citation = dataset_citation(name, version,
                                 f"grasp-bench generate --preset {preset}" if preset else "")
     stem = f"{name}-v{version}"
