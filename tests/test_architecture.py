@@ -153,7 +153,8 @@ def test_the_checker_sees_an_upward_import(tmp_path):
 
 def test_the_architecture_page_lists_every_module():
     """docs/ARCHITECTURE.md's stage table names every module of the package, and nothing
-    that is not there."""
+    that is not there. A root module that is a stage of its own has a row of its own, its
+    first cell starting with its name: ``| `api` | `api` | the declared public API |``."""
     page = (PACKAGE.parent / "docs" / "ARCHITECTURE.md").read_text()
     section = page[page.index("## The stages"):]
     section = section[:section.index("\n## ", 4)]
