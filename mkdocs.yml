@@ -72,5 +72,16 @@ nav:
       - Catalogue files: catalogue/README.md
   - Results:
       - Leaderboard: leaderboard/LEADERBOARD.md
-      - Measurements: measurements/index.md
+      - Measurements:
+          - measurements/index.md
+          - measurements/2026-12-21-thesis-1.5.0-baselines.md
+          - measurements/2026-12-21-speed.md
+          - measurements/2026-12-21-small-baselines.md
+          - measurements/2026-12-21-references.md
+          - measurements/2026-12-21-labels-and-physics.md
+          - measurements/2026-12-21-cpu-dependence.md
+          - measurements/2026-12-18-thesis-1.4.0-baselines.md
+          - measurements/2026-12-18-real-scans.md
+          - measurements/2026-12-16-graspcaps-choices.md
+          - measurements/2026-12-13-capture-rates.md
   - Changelog: changelog.md

@@ -140,9 +140,13 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
                                  "folder, as in a checkout of the repository).")
 @click.option("--screenshot", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write a PNG of the page as headless Chromium shows it.")
+@click.option("--readme", type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              default=None, help="Also refresh the results table between the <!-- headline:start "
+                                 "--> and <!-- headline:end --> lines of this Markdown file "
+                                 "(e.g. README.md).")
 @click.pass_context
 def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None,
-                    screenshot: Path | None) -> None:
+                    screenshot: Path | None, readme: Path | None) -> None:
     """Regenerate LEADERBOARD.md and index.html beside the entries folder from its entries
     (`leaderboard add` makes an entry from score JSON files)."""
     from grasp_bench.scoring.leaderboard import render
@@ -160,6 +164,11 @@ def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None,
             from grasp_bench.scoring.browser import screenshot as shoot
 
             click.echo(f"wrote {shoot(Path(ctx.obj).parent / 'index.html', screenshot)}")
+        if readme is not None:
+            from grasp_bench.scoring.leaderboard import write_headline
+
+            changed = write_headline(readme, ctx.obj)
+            click.echo(f"{'wrote' if changed else 'unchanged:'} {readme}")
 
 
 @leaderboard_cmd.command("add")
