@@ -52,7 +52,7 @@ def main(checkpoint: str, preset: str, dataset: str, score_json: str, drop_mm: s
                               dataclasses.replace(base, tip_drop=drop), Path(tmp) / f"{key}.h5")
             pred, _ = ev.validate(path)
             # The validated file has a rank-0 grasp for every cloud.
-            top[key] = {r: g[0] for r, g in ev._ranked_grasps(pred, 1).items()}
+            top[key] = {r: g[0] for r, g in ev.ranked_grasps(pred, 1).items()}
     predict_s = time.perf_counter() - t0
     moved = [r for r in map(int, ev.rows)
              if not np.allclose(top["without"][r][0], top["drop"][r][0], atol=1e-9)]

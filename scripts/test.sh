@@ -5,6 +5,8 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 bash scripts/setup.sh
-.venv/bin/ruff check grasp_bench tests benchmarks
+.venv/bin/ruff check grasp_bench tests benchmarks baselines docs/examples docs/site_hooks
 .venv/bin/mypy
+# The documentation site, warnings as errors (a broken link or a stale API page fails).
+NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict --quiet
 .venv/bin/python -m pytest "$@"

@@ -16,12 +16,10 @@ Open points, resolved:
 - **Ablation**: BCE with logits against one-hot classes in place of the margin loss.
 - **Width unit**: the thesis gives the weight (0.001), not the unit. In metres (the tiny and
   cpu-small presets) a 2 cm error costs 4e-7, nothing beside the rotation term, and the width
-  head gets no gradient: of four per-point runs of the cpu preset in metres, three found
-  widths near the labels' by themselves and one kept its first ones (a median 1.8 cm opening,
-  25.8 % of thesis test grasps held). In millimetres (``width_unit = 0.001``) the same error
-  costs 0.4 and took over the first stage (classification 72.2 -> 59.5 %). The cpu and thesis
-  presets measure it in centimetres (0.01: 0.004 for 2 cm, beside the offset term); the run
-  that had lost its widths, retrained so, opened 9.3 cm and held 72.9 %.
+  head may get no gradient; in millimetres (``width_unit = 0.001``) it costs 0.4 and takes
+  over the first stage. The cpu and thesis presets measure it in centimetres (0.01: 0.004 for
+  2 cm, beside the offset term)
+  (docs/measurements/2026-12-18-thesis-1.4.0-baselines.md#the-yaw-frame-and-the-width-unit).
 - **Offset** (ours: the thesis' labels have none): the approach offset's squared error in
   centimetres, weighted 0.05, so that a 1 cm error costs what a 36 degree rotation error does
   in the rotation loss (1 - cos 18 degrees); our choice, not yet tuned by measurement.

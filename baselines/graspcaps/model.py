@@ -8,9 +8,8 @@ Choices where the thesis is open or contradicts itself:
 - **256 units to 16 x 4 primary capsules**: the 256 sigmoid units are mapped by one linear
   layer to 16 x 4 = 64 values, reshaped to 16 capsules of 4 and squashed.
 - **Routing by agreement** (Sabour et al.): 3 iterations, a weight (16 x 8 x 30 x 4) per
-  primary-class capsule pair, initialised N(0, 0.5^2): at 0.05 the class capsules started
-  near zero length and the margin loss stalled (tiny preset, 30 epochs: 25 % train accuracy
-  against 81 %).
+  primary-class capsule pair, initialised N(0, 0.5^2): smaller, the class capsules start near
+  zero length and the margin loss stalls (docs/measurements/2026-12-16-graspcaps-choices.md).
 - **Masking**: in training the true class' capsule is kept (as CapsNet does for its decoder),
   at inference the winner (largest norm); the others are zeroed. The heads read the flattened
   8 x 30 masked capsules.
@@ -33,8 +32,8 @@ convolutions, as DGCNN's segmentation network) over each point's own EdgeConv fe
 concatenated with the heads' global input (the masked capsules, or the 1024-vector): permuting
 the input points permutes its outputs. The reconstruction head stays global (it regularises the
 capsules; a cloud's shape has no point order to keep). Feeding the per-point heads the
-max-pooled vector as well (DGCNN segmentation's global feature) was tried and measured worse
-(the cpu preset's notes).
+max-pooled vector as well (DGCNN segmentation's global feature) was measured worse
+(docs/measurements/2026-12-16-graspcaps-choices.md).
 
 ``canonical_yaw`` (ours, the cpu preset): the cloud is turned about z to its principal axes
 before the network and the rotations it predicts are turned back (``yaw_frame``); qualities,

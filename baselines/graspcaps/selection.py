@@ -38,10 +38,17 @@ from __future__ import annotations
 
 import numpy as np
 
-from grasp_bench.labelling.fitness import FitnessConfig, centre_factor
-from grasp_bench.labelling.starts import WIDTH_MARGIN
-from grasp_bench.simulation.gripper import GripperConfig, box_corners, gripper_boxes, world_boxes
-from grasp_bench.simulation.trial import GraspTrialConfig
+from grasp_bench.api import (
+    WIDTH_MARGIN,
+    FitnessConfig,
+    GraspTrialConfig,
+    GripperConfig,
+    box_corners,
+    centre_factor,
+    gripper_boxes,
+    quat_to_matrix,
+    world_boxes,
+)
 
 #: The farthest (m) a grasp is backed off its approach to clear the table.
 MAX_LIFT = 0.015
@@ -69,8 +76,6 @@ def centred(points: np.ndarray, position: np.ndarray, quaternion: np.ndarray,
     centre stays, opened for the farthest point within half a stroke. A wider predicted
     ``width`` is kept; nothing opens past the stroke."""
     g = gripper or GripperConfig()
-    from grasp_bench.transforms import quat_to_matrix
-
     rot = quat_to_matrix(quaternion)
     local = _local(points, position, rot)
     back = g.pad_length / 2 + g.finger_back

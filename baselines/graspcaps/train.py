@@ -1,6 +1,6 @@
 """Training, checkpoints and prediction for GraspCaps and the ablated network, each with the
 thesis' global heads or per-point ones (model.py), through grasp_bench's public API only
-(GraspDataset, h5io.write_predictions).
+(``grasp_bench.api``: GraspDataset to learn from, PredictionsBuilder to answer a split).
 
 Two stages as the thesis: the whole network on the recognition set (train split), then the
 feature extractor and capsules frozen and the heads trained on the grasping set. Adam,
@@ -25,14 +25,19 @@ import numpy as np
 import torch
 
 from grasp_bench import __version__
-from grasp_bench.config import load_toml
-from grasp_bench.data.dataset import GraspDataset
-from grasp_bench.data.h5io import read, write_predictions
-from grasp_bench.data.schema import SCHEMA_VERSION
-from grasp_bench.errors import ConfigError, GraspBenchError
-from grasp_bench.logs import progress
-from grasp_bench.scoring.evaluate import MAX_WIDTH
-from grasp_bench.transforms import quat_to_matrix
+from grasp_bench.api import (
+    MAX_WIDTH,
+    ConfigError,
+    GraspBenchError,
+    GraspDataset,
+    PredictionsBuilder,
+    load_toml,
+    progress,
+    quat_to_matrix,
+    save_figure,
+    symmetric_angle,
+    write_atomic,
+)
 
 from .loss import total_loss
 from .model import GraspNet, NetConfig
@@ -61,17 +66,14 @@ class TrainConfig:
     #: through the cloud is skipped. 0 turns it off (the best points, as they are).
     candidates: int = 64
     #: The selection's guarded move down (m): a grasp from above ending at most this far over
-    #: the fingertip height is taken down to it (selection.py); 0 turns it off. Measured
-    #: (benchmarks/selection_drop.py, per-point GraspCaps cpu seed 0, thesis 1.5.0 test): 312
-    #: of 1,386 top grasps moved, cutlery 67 -> 165 of 166 held, one bowl lost; physics
-    #: 79.4 -> 86.4 % (+7.0 points [+5.6, +8.3]), robust 80.3 -> 86.0 %.
+    #: the fingertip height is taken down to it (selection.py), so that a centre predicted a
+    #: few mm too shallow still closes at the table; 0 turns it off
+    #: (docs/measurements/2026-12-21-thesis-1.5.0-baselines.md#the-guarded-move-down).
     tip_drop: float = 0.01
     #: The selection's preference for grasps near the cloud's centre (selection.preference:
     #: fitness times the labels' factor 1 to this power); 0, every preset's, leaves the order
-    #: to the predicted fitness. Measured at 1 (thesis 1.5.0 test, checkpoints of seed 0
-    #: predicted again, ``grasp-bench baseline ... --select centre_weight=1``): per-point
-    #: GraspCaps physics 86.4 -> 90.6 % (+4.3 points [+2.8, +5.7], McNemar 81 vs 22), hardware
-    #: 79.8 -> 100 %, bowls 58.3 -> 54.2 %. Off by default until every entry is predicted so.
+    #: to the predicted fitness; off until every entry is predicted so
+    #: (docs/measurements/2026-12-21-thesis-1.5.0-baselines.md#a-preference-for-the-centre).
     centre_weight: float = 0.0
     #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
     #: it: batch norm is in eval mode).
@@ -112,8 +114,6 @@ def _measure(net: GraspNet, loader: Any, device: str, width_unit: float = 1.0
     """Mean loss terms, classification accuracy and the mean rotation error (degrees, the
     scorer's symmetric angle) at the kept grasps over ``loader`` in eval mode, the network's
     train/eval state restored after."""
-    from grasp_bench.scoring.metrics import symmetric_angle
-
     modes = {m: m.training for m in net.modules()}
     net.eval()
     sums: dict[str, float] = {}
@@ -178,8 +178,6 @@ def curves_plot(curves: list[dict[str, Any]], out: str | Path, title: str = "") 
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from grasp_bench.images import save_figure
 
     x = np.arange(1, len(curves) + 1)
     fig, (ax, acc, rot) = plt.subplots(1, 3, figsize=(12, 3.6), dpi=110)
@@ -269,10 +267,15 @@ def _watch_loader(dataset: str | Path, cfg: TrainConfig) -> Any:
                                        batch_size=cfg.batch, shuffle=False)
 
 
+def _dataset_attrs(dataset: str | Path) -> dict[str, Any]:
+    """The dataset file's root attributes (its name, version and content hash)."""
+    return GraspDataset(dataset, "train", as_torch=False).attrs
+
+
 def save_checkpoint(path: str | Path, net: GraspNet, cfg: TrainConfig, dataset: str | Path,
                     record: dict[str, Any]) -> Path:
     """A state dict with metadata (plain types only, so weights_only loading works)."""
-    _, attrs = read(dataset)
+    attrs = _dataset_attrs(dataset)
     meta = {"model": net.name,
             "dataset_content_hash": attrs["content_hash"],
             "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
@@ -306,7 +309,7 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
                                                            "dataset_version"))):
         raise GraspBenchError(f"{path}: a torch file, but not a grasp_bench checkpoint (no "
                               f"state_dict and meta with model, net and dataset); {how}")
-    _, attrs = read(dataset)
+    attrs = _dataset_attrs(dataset)
     if meta["dataset_content_hash"] != attrs["content_hash"] and not force:
         raise GraspBenchError(
             f"{path} was trained on {meta['dataset_name']} v{meta['dataset_version']} "
@@ -386,67 +389,59 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
                                 cfg.batch_predict, device, classify=True,
                                 desc=f"vote {v + 1}/{cfg.votes}")["class_scores"]
         ballots = np.column_stack([ballots, scores_v.argmax(axis=1)])
-    arrays, attrs = read(dataset)
-    clouds = arrays["clouds"]
-    rows: dict[str, list[Any]] = {k: [] for k in ("cloud_index", "class_scores",
-                                                  "predicted_class", "point_quaternion",
-                                                  "point_width", "point_fitness")}
-    grasps: dict[str, list[Any]] = {k: [] for k in ("cloud_index", "rank", "position",
-                                                   "quaternion", "width", "score")}
+    builder = PredictionsBuilder(dataset, split, model=net.name)
     correct, fit_err, skipped = 0, [], 0
     for i, item in enumerate(progress(items, desc="grasp selection", unit="cloud")):
         scores = outs["class_scores"][i]
         pred = (Counter(ballots[i].tolist()).most_common(1)[0][0] if ballots.shape[1]
                 else int(scores.argmax()))
-        r = int(item["index"])
         correct += pred == int(item["class_id"])
         quality = outs["quality"][i]
         if item["annealed"].any():
             fit_err.extend(np.abs(quality[item["annealed"]] - item["fitness"][item["annealed"]]))
-        centre, scale = clouds["centre"][r].astype(np.float64), float(clouds["scale"][r])
-        world = item["points"].astype(np.float64) * scale + centre
+        cloud = plain.world_cloud(i)
+        world = item["points"].astype(np.float64) * cloud["scale"] + cloud["centre"]
         smooth = preference(world, smooth_fitness(item["points"], quality, cfg.smooth_k,
                                                   cfg.smooth_sigma), cfg.centre_weight)
         quat = outs["quaternion"][i]
-        offset = outs["offset"][i].astype(np.float64)
         # The head is unbounded above (softplus); the gripper is not: clip to its stroke.
         width = np.clip(outs["width"][i], 0.0, MAX_WIDTH)
-        for k, v in (("cloud_index", r), ("class_scores", scores), ("predicted_class", pred),
-                     ("point_quaternion", quat), ("point_width", width),
-                     ("point_fitness", quality)):
-            rows[k].append(v)
-        order = np.argsort(-smooth, kind="stable")[: max(cfg.candidates, cfg.top_k)]
-        q = quat[order].astype(np.float64)
-        q = q * np.where(q[:, :1] >= 0, 1.0, -1.0)
-        # The grasp centre: the point moved by the predicted offset along the approach.
-        at = world[order] - offset[order, None] * quat_to_matrix(q)[:, :, 0]
-        opening = width[order].astype(np.float64)
-        if cfg.candidates:
-            chosen, at, opening, skip = select(world, at, q, opening, cfg.top_k,
-                                               drop=cfg.tip_drop)
-            skipped += skip
-        else:
-            chosen = np.arange(min(cfg.top_k, len(order)))
-        for rank, c in enumerate(chosen):
-            p = order[c]
-            for k, v in (("cloud_index", r), ("rank", rank), ("position", at[c]),
-                         ("quaternion", q[c]), ("width", opening[c]), ("score", smooth[p])):
-                grasps[k].append(v)
-    from grasp_bench.data.schema import PREDICTION_GROUPS
-
-    data = {"clouds": rows, "grasps": grasps}
-    out_arrays = {g: {f.name: np.asarray(data[g][f.name], dtype=f.dtype).reshape(-1, *f.shape)
-                      for f in fs} for g, fs in PREDICTION_GROUPS.items()}
-    path = write_predictions(out, out_arrays, {
-        "format": "grasp_bench-predictions", "schema_version": SCHEMA_VERSION,
-        "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
-        "dataset_content_hash": attrs["content_hash"], "split": split,
-        "model": net.name, "grasp_bench_version": __version__})
+        position, rotation, opening, score, skip = _choose(
+            world, smooth, quat, width, outs["offset"][i].astype(np.float64), cfg)
+        skipped += skip
+        builder.add(int(item["index"]), position, rotation, opening, score,
+                    class_scores=scores, predicted_class=pred, point_quaternion=quat,
+                    point_width=width, point_fitness=quality)
+    path = builder.write(out)
     n = max(len(plain), 1)
     return path, {"split": split, "clouds": len(plain),
                   "classification_accuracy": round(correct / n, 4),
                   "fitness_accuracy": round(1 - float(np.mean(fit_err)), 4) if fit_err else None,
                   "skipped_per_cloud": round(skipped / n, 2)}
+
+
+def _choose(world: np.ndarray, smooth: np.ndarray, quat: np.ndarray, width: np.ndarray,
+            offset: np.ndarray, cfg: TrainConfig
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
+    """A cloud's ranked grasps, best first, from its per-point outputs: world points (n, 3)
+    metres, the smoothed preference (n,), quaternions (n, 4), widths (n,) and approach
+    offsets (n,) metres. The candidates are the best points by preference (the selection's,
+    selection.py, unless ``cfg.candidates`` is 0); returns the top_k's centres (k, 3),
+    quaternions (k, 4) with w >= 0, openings (k,), scores (k,) (their preference), and how
+    many candidates the selection skipped before its top grasp."""
+    order = np.argsort(-smooth, kind="stable")[: max(cfg.candidates, cfg.top_k)]
+    q = quat[order].astype(np.float64)
+    q = q * np.where(q[:, :1] >= 0, 1.0, -1.0)
+    # The grasp centre: the point moved by the predicted offset along the approach.
+    at = world[order] - offset[order, None] * quat_to_matrix(q)[:, :, 0]
+    opening = width[order].astype(np.float64)
+    skipped = 0
+    if cfg.candidates:
+        chosen, at, opening, skipped = select(world, at, q, opening, cfg.top_k,
+                                              drop=cfg.tip_drop)
+    else:
+        chosen = np.arange(min(cfg.top_k, len(order)))
+    return at[chosen], q[chosen], opening[chosen], smooth[order[chosen]], skipped
 
 
 #: The preset fields ``run``'s ``selection`` may replace: prediction only, never training.
@@ -499,8 +494,6 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
                                record)
         record["checkpoint"] = str(ckpt)
         # The learning curves beside the checkpoint: JSON, and a PNG a person reads.
-        from grasp_bench.files import write_atomic
-
         curves = record.pop("curves")
         stem = ckpt.with_suffix("")
         write_atomic(stem.with_name(stem.name + ".curves.json"), json.dumps(curves, indent=1))

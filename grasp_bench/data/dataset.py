@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from grasp_bench.data.h5io import verified
+from grasp_bench.data.h5io import read_attrs, verified
 from grasp_bench.errors import GraspBenchError
 from grasp_bench.transforms import canonical, quat_multiply
 
@@ -37,6 +37,10 @@ class GraspDataset:
     offset times the grasp's x axis), ``fitness`` (1024,) (of the best grasp annealed on each
     point), ``annealed`` (1024,) bool (a grasp was annealed there), ``labelled`` (1024,) bool
     (a kept grasp: quaternion, width and offset are its), ``index`` the cloud row.
+
+    ``attrs`` holds the file's root attributes (name, version, ``content_hash``, ...);
+    ``world_cloud(i)`` gives item i's cloud as captured, in the world frame, where grasps
+    are answered.
     """
 
     def __init__(self, path: str | Path, split: str = "train", *, grasping_only: bool = False,
@@ -49,6 +53,7 @@ class GraspDataset:
         if not self.path.is_file():
             raise GraspBenchError(f"{self.path}: no such dataset file")
         verified(self.path)  # its layout checked and its content hash recomputed, once
+        self.attrs: dict[str, Any] = read_attrs(self.path)
         with h5py.File(self.path, "r") as f:
             splits = f["clouds/split"][()].astype(str)
             keep = splits == split
@@ -74,6 +79,18 @@ class GraspDataset:
         state = dict(self.__dict__)
         state["_file"] = None
         return state
+
+    def world_cloud(self, i: int) -> dict[str, Any]:
+        """Item ``i``'s cloud as captured: ``points`` and ``normals`` (1024, 3) float64, world
+        frame (metres; z up, the table at z = 0), and its normalisation, ``centre`` (3,)
+        float64 and ``scale`` float (normalised = (points - centre) / scale), ``index`` the
+        cloud row."""
+        f = self._h5()
+        r = int(self.rows[i])
+        return {"points": f["clouds/points"][r].astype(np.float64),
+                "normals": f["clouds/normals"][r].astype(np.float64),
+                "centre": f["clouds/centre"][r].astype(np.float64),
+                "scale": float(f["clouds/scale"][r]), "index": r}
 
     def __getitem__(self, i: int) -> dict[str, Any]:
         f = self._h5()

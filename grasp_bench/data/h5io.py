@@ -1,4 +1,5 @@
-"""Reading and writing dataset files in the layout of schema.py, and their content hash.
+"""Reading and writing dataset and predictions files in the layouts of schema.py, the dataset's
+content hash, and the predictions builder a model answers a split with.
 
 A file is written to ``PATH.part`` and renamed when complete, so the output path never
 holds a half-written file.
@@ -19,11 +20,14 @@ from grasp_bench.data.schema import (
     FILES_GROUP,
     GROUPS,
     PREDICTION_GROUPS,
+    PREDICTIONS_FORMAT,
+    PREDICTIONS_SCHEMA_VERSION,
     Field,
     check_arrays,
     check_attrs,
+    check_optional,
 )
-from grasp_bench.errors import GraspBenchError, SchemaError
+from grasp_bench.errors import GraspBenchError, SchemaError, SplitError
 
 Arrays = dict[str, dict[str, np.ndarray]]
 
@@ -51,10 +55,153 @@ def write(path: str | Path, arrays: Arrays, attrs: dict[str, Any],
 
 
 def write_predictions(path: str | Path, arrays: Arrays, attrs: dict[str, Any]) -> Path:
-    """Write a predictions file (schema.PREDICTION_GROUPS and PREDICTION_ATTRS)."""
+    """Write a predictions file (schema.PREDICTION_GROUPS and PREDICTION_ATTRS) from whole
+    arrays and attributes; ``PredictionsBuilder`` makes both from a model's answers."""
     check_arrays(arrays, PREDICTION_GROUPS)
     check_attrs(attrs, predictions=True)
     return _write(path, arrays, attrs, PREDICTION_GROUPS)
+
+
+class PredictionsBuilder:
+    """A model's answers for one split of one dataset file, written as a predictions.h5.
+
+    Opened on the dataset and the split, it fills the root attributes itself (the dataset's
+    name, version and content hash, the split, the model, the versions). ``add`` takes one
+    cloud's ranked grasps and, where the model has them, its class scores and per-point
+    outputs; ``write`` writes the file atomically once every cloud of the split is answered.
+    The class scores and the per-point outputs are optional (schema.PREDICTION_OPTIONAL):
+    given for every cloud or for none, and what is not given is scored as not given.
+
+    Parameters
+    ----------
+    dataset : the dataset file answered (its content hash is checked, once a process).
+    split : train, test or novel.
+    model : the model's name, as the score and the leaderboard show it.
+
+    Attributes
+    ----------
+    clouds : (n,) int64, the rows (``cloud_index``) of the split's clouds, ascending: what
+        ``add`` must be called for, once each.
+    """
+
+    def __init__(self, dataset: str | Path, split: str, model: str):
+        import h5py
+
+        self.dataset = Path(dataset)
+        content = verified(self.dataset)
+        attrs = read_attrs(self.dataset)
+        with h5py.File(self.dataset, "r") as f:
+            splits = f["clouds/split"][()].astype(str)
+        self.clouds: np.ndarray = np.flatnonzero(splits == split)
+        if len(self.clouds) == 0:
+            raise SplitError(f"{self.dataset}: no clouds in split {split!r}; it has "
+                             f"{', '.join(sorted(set(splits.tolist())))}")
+        if not isinstance(model, str) or not model.strip():
+            raise GraspBenchError("a predictions file needs the model's name (a non-empty "
+                                  "string)")
+        from grasp_bench import __version__
+
+        self.split = split
+        self._rows = set(self.clouds.tolist())
+        self.attrs: dict[str, Any] = {
+            "format": PREDICTIONS_FORMAT, "schema_version": PREDICTIONS_SCHEMA_VERSION,
+            "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
+            "dataset_content_hash": content, "split": split, "model": model,
+            "grasp_bench_version": __version__}
+        self._answers: dict[int, tuple[dict[str, Any], dict[str, Any]]] = {}
+        self._given: dict[str, bool] = {}
+
+    def add(self, cloud_index: int, position: Any, quaternion: Any, width: Any, score: Any,
+            *, class_scores: Any = None, predicted_class: int | None = None,
+            point_quaternion: Any = None, point_width: Any = None,
+            point_fitness: Any = None) -> None:
+        """Answer cloud ``cloud_index`` (a row of ``clouds``) with its k >= 1 grasps, best
+        first (rank 0 is the one the scorer executes and checks).
+
+        Parameters
+        ----------
+        position : (k, 3) float, grasp frame origin (the gap's centre), world frame, metres.
+        quaternion : (k, 4) float, grasp rotation (w, x, y, z), unit, world frame.
+        width : (k,) float, opening, metres, within the stroke (0-0.14).
+        score : (k,) float, the model's score of each grasp.
+        class_scores : (8,) float, a score per class (higher: more likely), or None.
+        predicted_class : the class id; None: the highest of ``class_scores``.
+        point_quaternion, point_width, point_fitness : (1024, 4), (1024,), (1024,) float:
+            per-point grasp rotation, opening (m) and fitness in [0, 1] for the cloud's
+            points in the dataset's order; all three or none.
+        """
+        r = int(cloud_index)
+        where = f"cloud {r} of split {self.split}"
+        if r not in self._rows:
+            raise SplitError(f"{self.dataset}: cloud {r} is not in split {self.split}; answer "
+                             "the rows of PredictionsBuilder.clouds")
+        if r in self._answers:
+            raise SplitError(f"{self.dataset}: {where} answered twice; add each cloud once")
+        if predicted_class is not None and class_scores is None:
+            raise GraspBenchError(f"{where}: predicted_class needs class_scores")
+        if class_scores is not None and predicted_class is None:
+            predicted_class = int(np.argmax(class_scores))
+        given = {"classes": {"class_scores": class_scores, "predicted_class": predicted_class},
+                 "per_point": {"point_quaternion": point_quaternion,
+                               "point_width": point_width, "point_fitness": point_fitness}}
+        cloud: dict[str, Any] = {"cloud_index": r}
+        for name, values in given.items():
+            self._check_given(where, name, values)
+            cloud.update({k: v for k, v in values.items() if v is not None})
+        grasps = {"position": position, "quaternion": quaternion, "width": width,
+                  "score": score}
+        k = len(np.atleast_1d(np.asarray(width)))
+        for f in PREDICTION_GROUPS["grasps"]:
+            if f.name in grasps and np.shape(grasps[f.name]) != (k, *f.shape):
+                raise SchemaError(f"{where}: grasps' {f.name} is shaped "
+                                  f"{np.shape(grasps[f.name])}, not {(k, *f.shape)} (k = "
+                                  f"{k} grasps, best first)")
+        if k == 0:
+            raise SchemaError(f"{where}: no grasps; every cloud needs at least one")
+        # Only an answer that passed every check sets what the file gives.
+        for name, values in given.items():
+            self._given.setdefault(name, values[next(iter(values))] is not None)
+        # Copies in the file's dtypes: the caller may reuse its arrays.
+        dtypes = {g: {f.name: f.dtype for f in fs} for g, fs in PREDICTION_GROUPS.items()}
+        grasps.update(cloud_index=np.full(k, r), rank=np.arange(k))
+        self._answers[r] = ({n: np.array(v, dtype=dtypes["clouds"][n]) for n, v in cloud.items()},
+                            {n: np.array(v, dtype=dtypes["grasps"][n]) for n, v in grasps.items()})
+
+    def _check_given(self, where: str, name: str, values: dict[str, Any]) -> None:
+        """Refuse an optional set given in part, in the wrong shape, or given for some clouds
+        and not others."""
+        have = [v is not None for v in values.values()]
+        if any(have) and not all(have):
+            raise SchemaError(f"{where}: {', '.join(values)} come together (all or none)")
+        if self._given.get(name, all(have)) != all(have):
+            raise SchemaError(f"{where}: {name} {'given' if all(have) else 'not given'}, "
+                              f"unlike the clouds before it; give them for every cloud or "
+                              "none")
+        fields = {f.name: f for f in PREDICTION_GROUPS["clouds"]}
+        for k, v in values.items():
+            if v is not None and np.shape(v) != fields[k].shape:
+                raise SchemaError(f"{where}: {k} is shaped {np.shape(v)}, not "
+                                  f"{fields[k].shape}")
+
+    def write(self, path: str | Path) -> Path:
+        """Write the predictions file (to ``path.part``, renamed when complete) once every
+        cloud of the split is answered; returns the path."""
+        missing = [int(r) for r in self.clouds if int(r) not in self._answers]
+        if missing:
+            shown = ", ".join(map(str, missing[:5])) + (", ..." if len(missing) > 5 else "")
+            raise SplitError(f"{path}: {len(missing)} of the {len(self.clouds)} clouds of split "
+                             f"{self.split} unanswered (clouds [{shown}]); add every cloud of "
+                             "PredictionsBuilder.clouds before writing")
+        answers = [self._answers[int(r)] for r in self.clouds]
+        arrays: Arrays = {"clouds": {}, "grasps": {}}
+        for f in PREDICTION_GROUPS["clouds"]:
+            if f.name in answers[0][0]:
+                arrays["clouds"][f.name] = np.asarray(
+                    [a[0][f.name] for a in answers], dtype=f.dtype).reshape(-1, *f.shape)
+        for f in PREDICTION_GROUPS["grasps"]:
+            arrays["grasps"][f.name] = np.concatenate(
+                [a[1][f.name] for a in answers]).reshape(-1, *f.shape)
+        return write_predictions(path, arrays, self.attrs)
 
 
 def read_predictions(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
@@ -77,6 +224,8 @@ def _write(path: str | Path, arrays: Arrays, full: dict[str, Any],
             for g, fields in groups.items():
                 grp = f.create_group(g)
                 for fd in fields:
+                    if fd.name not in arrays[g]:  # an optional set the file leaves out
+                        continue
                     a = arrays[g][fd.name]
                     grp.create_dataset(fd.name, data=a, chunks=True if a.size else None)
             if files:
@@ -91,8 +240,8 @@ def _write(path: str | Path, arrays: Arrays, full: dict[str, Any],
 def read(path: str | Path, verify: bool = False) -> tuple[Arrays, dict[str, Any]]:
     """All arrays and root attributes of a dataset file, checked against the schema; with
     ``verify``, the content hash is recomputed from the arrays and a file whose arrays no
-    longer match its recorded ``content_hash`` is refused (about 0.3 s on the thesis
-    dataset's 130 MB, after 0.7 s of reading)."""
+    longer match its recorded ``content_hash`` is refused (a fraction of the time reading
+    takes: docs/measurements/2026-12-21-speed.md#reading-and-checking-a-file)."""
     arrays, attrs = _read(path, GROUPS, predictions=False)
     if verify:
         found = content_hash(arrays)
@@ -223,7 +372,8 @@ def _check_structure(f: Any, path: Path, groups: dict[str, tuple[Field, ...]]) -
     layout's: unknown or missing root entries, links (soft, external: what they point at is
     not covered by the file's sha256), groups and datasets swapped, scalars, virtual or
     externally stored data, dtypes and shapes the layout does not have, disagreeing row
-    counts, and more data declared than this machine could hold."""
+    counts, an optional set of fields given in part, and more data declared than this
+    machine could hold."""
     import h5py
 
     optional = {FILES_GROUP} if groups is GROUPS else set()
@@ -232,7 +382,7 @@ def _check_structure(f: Any, path: Path, groups: dict[str, tuple[Field, ...]]) -
         raise SchemaError(f"{path}: the file's root holds {unknown}, which the layout does not "
                           f"know (it has only {sorted(groups)}/); write it with grasp_bench's "
                           "h5io")
-    total = 0
+    present: dict[str, set[str]] = {}
     for g, fields in groups.items():
         link = f.get(g, getlink=True)
         if link is None:
@@ -246,27 +396,16 @@ def _check_structure(f: Any, path: Path, groups: dict[str, tuple[Field, ...]]) -
         extra = sorted(set(grp.keys()) - {fd.name for fd in fields})
         if extra:
             raise SchemaError(f"{path}: {g}/ has fields the layout does not know: {extra}")
+        present[g] = {fd.name for fd in fields if grp.get(fd.name, getlink=True) is not None}
+    check_optional(present, groups, f"{path}: ")
+    total = 0
+    for g, fields in groups.items():
         rows = None
         for fd in fields:
+            if fd.name not in present[g]:
+                continue
             where = f"{path}: {g}/{fd.name}"
-            link = grp.get(fd.name, getlink=True)
-            if link is None:
-                raise SchemaError(f"{where} is missing")
-            if not isinstance(link, h5py.HardLink):
-                raise SchemaError(f"{where} is {_link_kind(link)}; store the data in the file "
-                                  "itself")
-            ds = grp[fd.name]
-            if not isinstance(ds, h5py.Dataset):
-                raise SchemaError(f"{where} is a group where the layout has a dataset")
-            if ds.shape is None or len(ds.shape) == 0:
-                raise SchemaError(f"{where} is a scalar; the layout has one row a "
-                                  f"{g[:-1]} of shape {fd.shape}")
-            if ds.is_virtual or ds.external:
-                raise SchemaError(f"{where} keeps its data outside the file; store it in the "
-                                  "file itself")
-            if ds.dtype != np.dtype(fd.dtype) or ds.shape[1:] != fd.shape:
-                raise SchemaError(f"{where} is {ds.dtype} {ds.shape[1:]}, the layout says "
-                                  f"{fd.dtype} {fd.shape}")
+            ds = _checked_dataset(f[g], fd, where, g)
             if rows is not None and ds.shape[0] != rows:
                 raise SchemaError(f"{where} has {ds.shape[0]} rows, the group {rows}")
             rows = ds.shape[0]
@@ -276,6 +415,29 @@ def _check_structure(f: Any, path: Path, groups: dict[str, tuple[Field, ...]]) -
     if total > _max_bytes():
         raise SchemaError(f"{path}: its arrays declare {total / 2**30:.3g} GiB, more than this "
                           "machine's memory can hold; the file is damaged or not one of ours")
+
+
+def _checked_dataset(grp: Any, fd: Field, where: str, g: str) -> Any:
+    """Field ``fd`` of group ``grp`` after checking it from its metadata: a dataset stored in
+    the file, of rows of the layout's dtype and shape."""
+    import h5py
+
+    link = grp.get(fd.name, getlink=True)
+    if not isinstance(link, h5py.HardLink):
+        raise SchemaError(f"{where} is {_link_kind(link)}; store the data in the file itself")
+    ds = grp[fd.name]
+    if not isinstance(ds, h5py.Dataset):
+        raise SchemaError(f"{where} is a group where the layout has a dataset")
+    if ds.shape is None or len(ds.shape) == 0:
+        raise SchemaError(f"{where} is a scalar; the layout has one row a {g[:-1]} of shape "
+                          f"{fd.shape}")
+    if ds.is_virtual or ds.external:
+        raise SchemaError(f"{where} keeps its data outside the file; store it in the file "
+                          "itself")
+    if ds.dtype != np.dtype(fd.dtype) or ds.shape[1:] != fd.shape:
+        raise SchemaError(f"{where} is {ds.dtype} {ds.shape[1:]}, the layout says {fd.dtype} "
+                          f"{fd.shape}")
+    return ds
 
 
 def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: bool
@@ -290,8 +452,8 @@ def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: b
             attrs = {k: _plain(v) for k, v in f.attrs.items()}
             check_attrs(attrs, predictions)
             _check_structure(f, path, groups)
-            arrays: Arrays = {g: {fd.name: f[g][fd.name][()] for fd in fields}
-                              for g, fields in groups.items()}
+            arrays: Arrays = {g: {fd.name: f[g][fd.name][()] for fd in fields
+                                  if fd.name in f[g]} for g, fields in groups.items()}
     except SchemaError:
         raise
     except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:

@@ -21,14 +21,18 @@ SCHEMA_VERSION = "1.3.0"
 
 @dataclass(frozen=True)
 class Field:
+    """One HDF5 dataset ``group/name`` of a layout: its dtype, its shape after the row axis,
+    what it holds, and the optional set it belongs to ("" where it is required)."""
+
     name: str
     dtype: str
     shape: tuple[int, ...]
     doc: str
+    optional: str = ""
 
 
-def _f(name: str, dtype: str, shape: tuple[int, ...], doc: str) -> Field:
-    return Field(name, dtype, shape, doc)
+def _f(name: str, dtype: str, shape: tuple[int, ...], doc: str, optional: str = "") -> Field:
+    return Field(name, dtype, shape, doc, optional)
 
 
 GROUPS: dict[str, tuple[Field, ...]] = {
@@ -141,16 +145,31 @@ FILES_DOC = (
 INT_ATTRS = frozenset({"master_seed"})
 
 PREDICTIONS_FORMAT = "grasp_bench-predictions"
+#: The predictions layout's own version (up to 1.3.0 it shared the dataset's): 1.4.0 made the
+#: class and per-point fields optional.
+PREDICTIONS_SCHEMA_VERSION = "1.4.0"
+
+#: The optional sets of predictions fields, each given whole or not at all, and what the
+#: scorer reports as not given (null in the score JSON) without it.
+PREDICTION_OPTIONAL: dict[str, str] = {
+    "classes": "a model that does not classify: classification, its per-class rates and the "
+               "confusion matrix are not given",
+    "per_point": "a model that outputs grasps only (as VGN, GIGA or Contact-GraspNet do): the "
+                 "fitness and rotation metrics at the labelled points are not given",
+}
 
 #: predictions.h5: a model's answers for one split of one dataset version.
 PREDICTION_GROUPS: dict[str, tuple[Field, ...]] = {
     "clouds": (
         _f("cloud_index", "int32", (), "row in the dataset's clouds/"),
-        _f("class_scores", "float32", (8,), "a score per class (higher: more likely)"),
-        _f("predicted_class", "int8", (), "the predicted class id"),
-        _f("point_quaternion", "float32", (1024, 4), "per-point grasp rotation (w, x, y, z)"),
-        _f("point_width", "float32", (1024,), "per-point opening, metres"),
-        _f("point_fitness", "float32", (1024,), "per-point predicted fitness in [0, 1]"),
+        _f("class_scores", "float32", (8,), "a score per class (higher: more likely)",
+           "classes"),
+        _f("predicted_class", "int8", (), "the predicted class id", "classes"),
+        _f("point_quaternion", "float32", (1024, 4), "per-point grasp rotation (w, x, y, z)",
+           "per_point"),
+        _f("point_width", "float32", (1024,), "per-point opening, metres", "per_point"),
+        _f("point_fitness", "float32", (1024,), "per-point predicted fitness in [0, 1]",
+           "per_point"),
     ),
     "grasps": (
         _f("cloud_index", "int32", (), "row in the dataset's clouds/"),
@@ -174,6 +193,30 @@ PREDICTION_ATTRS: dict[str, str] = {
 }
 
 
+def check_optional(present: dict[str, set[str]], groups: dict[str, tuple[Field, ...]],
+                   where: str = "") -> list[str]:
+    """The optional sets of ``groups`` whose fields are all absent from ``present`` (group ->
+    the field names there); SchemaError for a set given in part or a required field absent.
+    ``where`` (a file's path and ": ") opens every message."""
+    sets: dict[str, list[str]] = {}
+    for g, fields in groups.items():
+        for f in fields:
+            here = f.name in present.get(g, set())
+            if not f.optional and not here:
+                raise SchemaError(f"{where}{g}/{f.name} is missing")
+            if f.optional:
+                sets.setdefault(f.optional, []).append(f"{g}/{f.name}" if here else "")
+    absent = [name for name, seen in sets.items() if not any(seen)]
+    for name, seen in sets.items():
+        if any(seen) and not all(seen):
+            every = [f"{g}/{f.name}" for g, fs in groups.items() for f in fs
+                     if f.optional == name]
+            missing = [n for n in every if n not in seen]
+            raise SchemaError(f"{where}{', '.join(missing)} missing: the optional fields "
+                              f"{', '.join(every)} come together (all of them or none)")
+    return absent
+
+
 def empty_arrays() -> dict[str, dict[str, np.ndarray]]:
     """Arrays of zero rows for every field."""
     return {g: {f.name: np.zeros((0, *f.shape), dtype=f.dtype) for f in fields}
@@ -183,15 +226,19 @@ def empty_arrays() -> dict[str, dict[str, np.ndarray]]:
 def check_arrays(arrays: dict[str, dict[str, np.ndarray]],
                  groups: dict[str, tuple[Field, ...]] | None = None) -> None:
     """Raise SchemaError unless ``arrays`` holds every field of ``groups`` (default: the
-    dataset's) with its dtype and shape and the same row count within each group."""
-    for g, fields in (GROUPS if groups is None else groups).items():
+    dataset's; an optional set of fields whole or not at all) with its dtype and shape and
+    the same row count within each group."""
+    groups = GROUPS if groups is None else groups
+    for g in groups:
         if g not in arrays:
             raise SchemaError(f"group {g}/ is missing")
+    check_optional({g: set(arrays[g]) for g in groups}, groups)
+    for g, fields in groups.items():
         rows = None
         for f in fields:
             a = arrays[g].get(f.name)
             if a is None:
-                raise SchemaError(f"{g}/{f.name} is missing")
+                continue
             if a.dtype != np.dtype(f.dtype) or a.shape[1:] != f.shape:
                 raise SchemaError(f"{g}/{f.name} is {a.dtype} {a.shape[1:]}, the schema says "
                                   f"{f.dtype} {f.shape}")
@@ -222,7 +269,8 @@ def _field_table(group: str, fields: tuple[Field, ...]) -> list[str]:
     lines = ["", f"## `{group}/`", "", "| field | dtype | shape | meaning |", "|---|---|---|---|"]
     for f in fields:
         shape = "(rows" + "".join(f", {s}" for s in f.shape) + ")"
-        lines.append(f"| `{f.name}` | {f.dtype} | {shape} | {f.doc} |")
+        given = f" (optional: set `{f.optional}`)" if f.optional else ""
+        lines.append(f"| `{f.name}` | {f.dtype} | {shape} | {f.doc}{given} |")
     return lines
 
 
@@ -242,10 +290,20 @@ def schema_markdown() -> str:
         lines += _field_table(g, fields)
     lines += ["", f"## `{FILES_GROUP}/`", "", FILES_DOC]
     lines += ["", "# predictions.h5", "",
-              "A model's answers for one split of one dataset version, checked against this "
-              "layout and against the dataset (name, version, content hash, split) before "
-              "scoring.", "", "## Root attributes", "", "| attribute | meaning |", "|---|---|"]
+              f"Layout version {PREDICTIONS_SCHEMA_VERSION}. A model's answers for one split of "
+              "one dataset version, checked against this layout and against the dataset (name, "
+              "version, content hash, split) before scoring. Write it with "
+              "`grasp_bench.api.PredictionsBuilder`, which fills the root attributes.", "",
+              "## Root attributes", "", "| attribute | meaning |", "|---|---|"]
     lines += [f"| `{k}` | {v} |" for k, v in PREDICTION_ATTRS.items()]
+    lines += ["", "## Optional fields", "",
+              "Each set is given whole (every field of it) or not at all; the scorer reports "
+              "what a file leaves out as not given (null in the score JSON), never as a "
+              "guess.", "", "| set | fields | without it |", "|---|---|---|"]
+    for name, doc in PREDICTION_OPTIONAL.items():
+        names = ", ".join(f"`{g}/{f.name}`" for g, fs in PREDICTION_GROUPS.items() for f in fs
+                          if f.optional == name)
+        lines.append(f"| `{name}` | {names} | {doc} |")
     for g, fields in PREDICTION_GROUPS.items():
         lines += _field_table(g, fields)
     return "\n".join(lines) + "\n"

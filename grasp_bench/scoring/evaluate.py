@@ -23,50 +23,56 @@ What is measured, and what each number stands beside (scoring/metrics.py):
 
 Every cloud of the split counts in every denominator it can: physics needs only the true
 mesh, so every cloud is executed; a cloud without labels has no fitness or rotation terms.
+A file that leaves out an optional set of fields (schema.PREDICTION_OPTIONAL: a model that
+outputs grasps only, or does not classify) is scored on what it gives; the metrics of the
+rest are not given (None), never computed from invented answers.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from grasp_bench.classes import CLASSES
-from grasp_bench.config import require
 from grasp_bench.data.h5io import config_of, read
 from grasp_bench.errors import GraspBenchError
 from grasp_bench.files import file_sha256
 from grasp_bench.scoring import metrics as M
-from grasp_bench.scoring.validate import MAX_WIDTH, validate_predictions
+from grasp_bench.scoring.trials import ScoreConfig, execute
+from grasp_bench.scoring.validate import validate_predictions
 
 if TYPE_CHECKING:
     from grasp_bench.data.runner import Runner
     from grasp_bench.objects.catalogue import Catalogue
 
-__all__ = ["MAX_WIDTH", "Evaluator", "ScoreConfig"]
+__all__ = ["Evaluator", "ScoreConfig", "score_json", "score_table"]
+
+#: What a file that leaves out an optional set of fields (schema.PREDICTION_OPTIONAL) gets
+#: for the metrics that need it: not given, never a guess.
+NOT_GIVEN = "not given"
+
+#: The fitness and rotation metrics at the labelled points (None where nothing is measured).
+GRASP_TERMS = ("fitness_accuracy", "fitness_constant", "fitness_constant_accuracy",
+               "fitness_skill", "fitness_auc", "rotation_error_deg", "rotation_constant_deg",
+               "rotation_skill")
 
 
-@dataclass(frozen=True)
-class ScoreConfig:
-    """How a predictions file is scored in physics."""
-
-    physics: bool = True
-    #: Executions of each top grasp for its robust success (the first at the pose itself).
-    robust_k: int = 5
-    #: The execution error of the others: uniform within this distance (m) ...
-    position_error: float = 0.002
-    #: ... and a turn about a random axis by up to this angle (degrees).
-    rotation_error_deg: float = 2.0
-    #: Ranks 0..precision_k-1 are executed once each for the precision of the top k.
-    precision_k: int = 5
-
-    def __post_init__(self) -> None:
-        require(self.robust_k >= 1 and self.precision_k >= 1, "robust_k, precision_k >= 1")
-        require(self.position_error >= 0 and self.rotation_error_deg >= 0,
-                "execution errors must be >= 0")
+def _classification(truth: np.ndarray, guess: np.ndarray | None) -> dict[str, Any]:
+    """Accuracy, per-class rates and the confusion matrix of predicted classes ``guess``
+    against ``truth`` (n,) int; all None where the file gives no classes."""
+    if guess is None:
+        return {"classification": None, "classification_per_class": None, "confusion": None}
+    k = len(CLASSES)
+    confusion = np.zeros((k, k), dtype=int)
+    np.add.at(confusion, (truth, guess), 1)
+    return {"classification": M.rate(int((truth == guess).sum()), len(truth)),
+            "classification_per_class": {
+                CLASSES[c]: M.rate(int(confusion[c, c]), int(confusion[c].sum()))
+                for c in range(k) if confusion[c].sum()},
+            "confusion": confusion.tolist()}
 
 
 class Evaluator:
@@ -96,7 +102,10 @@ class Evaluator:
     def score(self, path: str | Path, *, physics: bool = True,
               catalogue: Catalogue | None = None, cfg: ScoreConfig | None = None,
               runner: Runner | None = None) -> dict[str, Any]:
-        """Validate ``path`` and return every metric as a dict (the JSON of ``score``)."""
+        """Validate ``path`` and return every metric as a dict (the JSON of ``score``).
+
+        ``given`` says which optional sets of fields the file has (``classes``,
+        ``per_point``); the metrics of a set it leaves out are None (not given)."""
         cfg = cfg or ScoreConfig(physics=physics)
         if not physics:
             cfg = ScoreConfig(**{**cfg.__dict__, "physics": False})
@@ -105,25 +114,19 @@ class Evaluator:
         order = np.argsort(cl["cloud_index"])
         rows = cl["cloud_index"][order].astype(int)
         truth = self.arrays["clouds"]["class_id"][rows].astype(int)
-        guess = cl["predicted_class"][order].astype(int)
-        k = len(CLASSES)
-        confusion = np.zeros((k, k), dtype=int)
-        np.add.at(confusion, (truth, guess), 1)
         out: dict[str, Any] = {
             "model": str(pattrs["model"]), "dataset": f"{self.attrs['dataset_name']}@"
             f"{self.attrs['dataset_version']}", "dataset_content_hash": self.attrs["content_hash"],
             "split": self.split, "predictions_sha256": file_sha256(path), "clouds": len(rows),
-            "classification": M.rate(int((truth == guess).sum()), len(rows)),
-            "classification_per_class": {
-                CLASSES[c]: M.rate(int(confusion[c, c]), int(confusion[c].sum()))
-                for c in range(k) if confusion[c].sum()},
-            "confusion": confusion.tolist(),
-        }
+            "given": {"classes": "predicted_class" in cl, "per_point": "point_fitness" in cl}}
+        guess = cl["predicted_class"][order].astype(int) if out["given"]["classes"] else None
+        out.update(_classification(truth, guess))
         per_cloud: dict[int, dict[str, Any]] = {
-            int(r): {"cloud_index": int(r), "class": CLASSES[int(t)], "correct": bool(t == g)}
-            for r, t, g in zip(rows, truth, guess, strict=True)}
+            int(r): {"cloud_index": int(r), "class": CLASSES[int(t)],
+                     "correct": None if guess is None else bool(t == guess[j])}
+            for j, (r, t) in enumerate(zip(rows, truth, strict=True))}
         out.update(self._grasp_terms(pred, order, per_cloud))
-        ranked = self._ranked_grasps(pred, cfg.precision_k)
+        ranked = self.ranked_grasps(pred, cfg.precision_k)
         top = {r: grasps[0] for r, grasps in ranked.items()}
         collision_free, agree = self._analytic(top)
         for r in rows:
@@ -135,8 +138,6 @@ class Evaluator:
                             "rotation_error_deg": cfg.rotation_error_deg,
                             "precision_k": cfg.precision_k}
         if cfg.physics:
-            from grasp_bench.scoring.trials import execute
-
             results = execute(self, ranked, cfg, catalogue, runner)
             for r, res in results.items():
                 per_cloud[r].update(res)
@@ -177,10 +178,14 @@ class Evaluator:
 
     def _grasp_terms(self, pred: dict[str, Any], order: np.ndarray,
                      per_cloud: dict[int, dict[str, Any]]) -> dict[str, Any]:
-        """Fitness and rotation metrics at the labelled points, with their references."""
+        """Fitness and rotation metrics at the labelled points, with their references; all
+        None (not given, the point counts too) for a file without per-point outputs."""
         cl = pred["clouds"]
         gr = self.arrays["grasps"]
         clouds = self.arrays["clouds"]
+        if "point_fitness" not in cl:
+            return {**dict.fromkeys(GRASP_TERMS), "fitness_points": None,
+                    "rotation_points": None}
         y_true: list[np.ndarray] = []
         y_pred: list[np.ndarray] = []
         q_true: list[np.ndarray] = []
@@ -209,11 +214,8 @@ class Evaluator:
                 q_pred.append(qp)
                 per_cloud[r]["rotation_deg"] = round(float(np.degrees(
                     M.symmetric_angle(qp, qt).mean())), 3)
-        out: dict[str, Any] = {"fitness_accuracy": None, "fitness_points": 0,
-                               "fitness_constant": None, "fitness_constant_accuracy": None,
-                               "fitness_skill": None, "fitness_auc": None,
-                               "rotation_error_deg": None, "rotation_points": 0,
-                               "rotation_constant_deg": None, "rotation_skill": None}
+        out: dict[str, Any] = {**dict.fromkeys(GRASP_TERMS), "fitness_points": 0,
+                               "rotation_points": 0}
         if y_true:
             t, f = np.concatenate(y_true), np.concatenate(y_pred)
             mae = float(np.abs(t - f).mean())
@@ -237,7 +239,7 @@ class Evaluator:
                        rotation_skill=None if sk is None else round(sk, 4))
         return out
 
-    def _ranked_grasps(self, pred: dict[str, Any], k: int
+    def ranked_grasps(self, pred: dict[str, Any], k: int
                        ) -> dict[int, list[tuple[np.ndarray, np.ndarray, float] | None]]:
         """For every cloud, its grasps of rank 0..k-1 as (position, quaternion, width), None
         where the file gives no grasp of that rank."""
@@ -314,24 +316,22 @@ def _num(v: float | None, fmt: str) -> str:
 
 
 def score_table(r: dict[str, Any]) -> str:
-    """A score as the text ``grasp-bench score`` prints: each metric beside its reference."""
+    """A score as the text ``grasp-bench score`` prints: each metric beside its reference;
+    "not given" for the metrics of an optional set of fields the file leaves out."""
     ex = r["execution"]
     k = ex["precision_k"]
-    lines = [f"{r['model']} on {r['dataset']} {r['split']} ({r['clouds']} clouds)",
-             f"  classification        {_fmt_rate(r['classification'])}"]
-    lines += [f"    {c:<22}{_fmt_rate(rate)}" for c, rate in r["classification_per_class"].items()]
+    given = {"classes": True, "per_point": True, **r.get("given", {})}
+    lines = [f"{r['model']} on {r['dataset']} {r['split']} ({r['clouds']} clouds)"]
+    if given["classes"]:
+        lines.append(f"  classification        {_fmt_rate(r['classification'])}")
+        lines += [f"    {c:<22}{_fmt_rate(rate)}"
+                  for c, rate in r["classification_per_class"].items()]
+    else:
+        lines.append(f"  classification        {NOT_GIVEN} (no class scores)")
+    lines += _grasp_lines(r) if given["per_point"] else [
+        f"  {name:<22}{NOT_GIVEN} (no per-point outputs)"
+        for name in ("fitness accuracy", "rotation error")]
     lines += [
-        f"  fitness accuracy      {_num(r['fitness_accuracy'], '.4f')} (thesis' 1 - |y - y^|, "
-        f"{r['fitness_points']} points); best constant {_num(r['fitness_constant'], '.3f')} "
-        f"scores {_num(r['fitness_constant_accuracy'], '.4f')}",
-        f"  fitness skill         {_num(r['fitness_skill'], '+.4f')} (1 - MAE / MAE of the best "
-        f"constant: 1 perfect, <= 0 no better than a constant)",
-        f"  fitness ROC AUC       {_num(r['fitness_auc'], '.4f')} (grasps at or above the "
-        "labeller's threshold against those below; 0.5 is chance)",
-        f"  rotation error        {_num(r['rotation_error_deg'], '.1f')} deg "
-        f"({r['rotation_points']} kept grasps); best single rotation "
-        f"{_num(r['rotation_constant_deg'], '.1f')} deg",
-        f"  rotation skill        {_num(r['rotation_skill'], '+.4f')}",
         f"  collision-free        {_fmt_rate(r['collision_free'])} (top grasp, true mesh "
         "and table)",
         f"  label agreement       {_fmt_rate(r['label_agreement'])} (collision-free and "
@@ -347,3 +347,20 @@ def score_table(r: dict[str, Any]) -> str:
         for c, row in r["per_class"].items():
             lines.append(f"    {c:<22}{_fmt_rate(row['physics'])} / {_fmt_mean(row['robust'])}")
     return "\n".join(lines)
+
+
+def _grasp_lines(r: dict[str, Any]) -> list[str]:
+    """The table's lines of the fitness and rotation metrics at the labelled points."""
+    return [
+        f"  fitness accuracy      {_num(r['fitness_accuracy'], '.4f')} (thesis' 1 - |y - y^|, "
+        f"{r['fitness_points']} points); best constant {_num(r['fitness_constant'], '.3f')} "
+        f"scores {_num(r['fitness_constant_accuracy'], '.4f')}",
+        f"  fitness skill         {_num(r['fitness_skill'], '+.4f')} (1 - MAE / MAE of the best "
+        f"constant: 1 perfect, <= 0 no better than a constant)",
+        f"  fitness ROC AUC       {_num(r['fitness_auc'], '.4f')} (grasps at or above the "
+        "labeller's threshold against those below; 0.5 is chance)",
+        f"  rotation error        {_num(r['rotation_error_deg'], '.1f')} deg "
+        f"({r['rotation_points']} kept grasps); best single rotation "
+        f"{_num(r['rotation_constant_deg'], '.1f')} deg",
+        f"  rotation skill        {_num(r['rotation_skill'], '+.4f')}",
+    ]

@@ -18,7 +18,8 @@ def _as_rate(mean: dict[str, Any] | None) -> dict[str, Any] | None:
 def score_plots(result: dict[str, Any], out_dir: str | Path) -> list[Path]:
     """Two PNGs of a score: ``confusion.png`` (rows: true class, columns: predicted, each row
     as fractions with its counts) and ``per_class.png`` (classification, collision-free, physics
-    and robust success per class with their 95 % intervals). Returns their paths."""
+    and robust success per class with their 95 % intervals); no confusion.png (nor
+    classification bars) for a file that gives no classes. Returns their paths."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -28,29 +29,32 @@ def score_plots(result: dict[str, Any], out_dir: str | Path) -> list[Path]:
 
     out = Path(out_dir)
     title = f"{result['model']} on {result['dataset']} {result['split']}"
-    conf = np.asarray(result["confusion"], dtype=float)
-    rows = conf.sum(axis=1, keepdims=True)
-    frac = np.divide(conf, rows, out=np.zeros_like(conf), where=rows > 0)
-    fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
-    ax.imshow(frac, cmap="Blues", vmin=0, vmax=1)
-    for i, j in np.ndindex(conf.shape):
-        if conf[i, j]:
-            ax.text(j, i, f"{int(conf[i, j])}", ha="center", va="center", fontsize=8,
-                    color="white" if frac[i, j] > 0.5 else "black")
-    ax.set_xticks(range(len(CLASSES)), CLASSES, rotation=40, ha="right", fontsize=8)
-    ax.set_yticks(range(len(CLASSES)), CLASSES, fontsize=8)
-    ax.set_xlabel("predicted class")
-    ax.set_ylabel("true class")
-    acc = result["classification"]["rate"]
-    ax.set_title(f"{title}\nclassification {100 * acc:.1f} % (counts; shade: row fraction)",
-                 fontsize=9)
-    fig.tight_layout()
-    paths = [save_figure(fig, out / "confusion.png")]
+    paths: list[Path] = []
+    if result["confusion"] is not None:  # None: the file gives no classes
+        conf = np.asarray(result["confusion"], dtype=float)
+        rows = conf.sum(axis=1, keepdims=True)
+        frac = np.divide(conf, rows, out=np.zeros_like(conf), where=rows > 0)
+        fig, ax = plt.subplots(figsize=(7, 6), dpi=110)
+        ax.imshow(frac, cmap="Blues", vmin=0, vmax=1)
+        for i, j in np.ndindex(conf.shape):
+            if conf[i, j]:
+                ax.text(j, i, f"{int(conf[i, j])}", ha="center", va="center", fontsize=8,
+                        color="white" if frac[i, j] > 0.5 else "black")
+        ax.set_xticks(range(len(CLASSES)), CLASSES, rotation=40, ha="right", fontsize=8)
+        ax.set_yticks(range(len(CLASSES)), CLASSES, fontsize=8)
+        ax.set_xlabel("predicted class")
+        ax.set_ylabel("true class")
+        acc = result["classification"]["rate"]
+        ax.set_title(f"{title}\nclassification {100 * acc:.1f} % (counts; shade: row fraction)",
+                     fontsize=9)
+        fig.tight_layout()
+        paths.append(save_figure(fig, out / "confusion.png"))
 
-    names = list(result["classification_per_class"])
-    bars: list[tuple[str, list[dict[str, Any] | None]]] = [
-        ("classification", [result["classification_per_class"][c] for c in names])]
     per = result.get("per_class", {})
+    names = list(result["classification_per_class"] or per)
+    bars: list[tuple[str, list[dict[str, Any] | None]]] = [
+        ("classification", [result["classification_per_class"][c] for c in names])
+    ] if result["classification_per_class"] is not None else []
     bars.append(("collision-free", [per.get(c, {}).get("collision_free") for c in names]))
     if result.get("physics_success") is not None:
         bars.append(("physics success", [per.get(c, {}).get("physics") for c in names]))

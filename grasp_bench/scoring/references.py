@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from grasp_bench.classes import CLASSES
-from grasp_bench.data.h5io import read
+from grasp_bench.data.h5io import PredictionsBuilder, read
 from grasp_bench.errors import ConfigError
 from grasp_bench.labelling.starts import TOP_TURNS, Grasp, top_down
 from grasp_bench.scoring.validate import MAX_WIDTH
@@ -95,23 +95,16 @@ REFERENCES: dict[str, Callable[..., Any]] = {
 def reference_predictions(name: str, dataset: str | Path, split: str, out: str | Path,
                           seed: int = 0) -> Path:
     """Write reference ``name`` (see the module) for ``split`` of ``dataset`` into ``out``."""
-    from grasp_bench import __version__
-    from grasp_bench.data.h5io import write_predictions
-    from grasp_bench.data.schema import PREDICTION_GROUPS, PREDICTIONS_FORMAT, SCHEMA_VERSION
     from grasp_bench.scoring.metrics import best_constant_rotation
 
     if name not in REFERENCES:
         raise ConfigError(f"unknown reference {name!r}; valid: {', '.join(REFERENCES)}")
-    arrays, attrs = read(dataset, verify=True)
+    builder = PredictionsBuilder(dataset, split, model=name)
+    arrays, _ = read(dataset)  # the builder has checked its content hash
     clouds, gr = arrays["clouds"], arrays["grasps"]
-    splits = clouds["split"].astype(str)
-    rows = np.flatnonzero(splits == split)
-    if len(rows) == 0:
-        raise ConfigError(f"{dataset}: no clouds in split {split!r}; it has "
-                          f"{', '.join(sorted(set(splits.tolist())))}")
     rng = np.random.default_rng(seed)
     ctx: dict[str, Any] = {"grasps": gr}
-    train = np.flatnonzero(splits == "train")
+    train = np.flatnonzero(clouds["split"].astype(str) == "train")
     common = int(np.bincount(clouds["class_id"][train], minlength=len(CLASSES)).argmax()
                  ) if len(train) else 0
     ctx["class_scores"] = np.eye(len(CLASSES))[common]
@@ -121,30 +114,19 @@ def reference_predictions(name: str, dataset: str | Path, split: str, out: str |
         kept = in_train & gr["kept"]
         ctx["rotation"] = (best_constant_rotation(gr["quaternion"][kept])[0] if kept.any()
                            else np.array([1.0, 0.0, 0.0, 0.0]))
-    cols: dict[str, dict[str, list[Any]]] = {g: {f.name: [] for f in fs}
-                                              for g, fs in PREDICTION_GROUPS.items()}
-    for r in rows:
+    for r in builder.clouds:
         points = clouds["points"][r].astype(np.float64)
         if name == "oracle":
             ctx["class_scores"] = np.eye(len(CLASSES))[int(clouds["class_id"][r])]
             ctx["offset"] = int(clouds["grasp_offset"][r])
             ctx["count"] = int(clouds["grasp_count"][r])
         scores, quat, width, fit, grasps = REFERENCES[name](points, rng, ctx)
-        for k, v in (("cloud_index", r), ("class_scores", scores),
-                     ("predicted_class", int(np.argmax(scores))), ("point_quaternion", quat),
-                     ("point_width", width), ("point_fitness", fit)):
-            cols["clouds"][k].append(v)
-        for rank, (pos, q, w) in enumerate(grasps):
-            for k, v in zip(("cloud_index", "rank", "position", "quaternion", "width", "score"),
-                            (r, rank, pos, q, w, 1.0 - rank / RANKS), strict=True):
-                cols["grasps"][k].append(v)
-    data = {g: {f.name: np.asarray(cols[g][f.name], dtype=f.dtype).reshape(-1, *f.shape)
-                for f in fs} for g, fs in PREDICTION_GROUPS.items()}
-    return write_predictions(out, data, {
-        "format": PREDICTIONS_FORMAT, "schema_version": SCHEMA_VERSION,
-        "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
-        "dataset_content_hash": attrs["content_hash"], "split": split, "model": name,
-        "grasp_bench_version": __version__})
+        builder.add(r, np.array([g[0] for g in grasps]), np.array([g[1] for g in grasps]),
+                    np.array([g[2] for g in grasps]),
+                    np.array([1.0 - rank / RANKS for rank in range(len(grasps))]),
+                    class_scores=scores, point_quaternion=quat, point_width=width,
+                    point_fitness=fit)
+    return builder.write(out)
 
 
 def oracle_predictions(dataset: str | Path, split: str, out: str | Path) -> Path:

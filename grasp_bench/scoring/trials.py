@@ -12,10 +12,13 @@ are compared on equal terms. Ranks 1 .. precision_k - 1 are executed once each.
 from __future__ import annotations
 
 import json
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from grasp_bench.config import require
 from grasp_bench.data.jobs import catalogue_at
 from grasp_bench.errors import GraspBenchError
 from grasp_bench.seeds import seed_for
@@ -23,7 +26,36 @@ from grasp_bench.seeds import seed_for
 if TYPE_CHECKING:
     from grasp_bench.data.runner import Runner
     from grasp_bench.objects.catalogue import Catalogue
-    from grasp_bench.scoring.evaluate import Evaluator, ScoreConfig
+
+
+@dataclass(frozen=True)
+class ScoreConfig:
+    """How a predictions file is scored in physics."""
+
+    physics: bool = True
+    #: Executions of each top grasp for its robust success (the first at the pose itself).
+    robust_k: int = 5
+    #: The execution error of the others: uniform within this distance (m) ...
+    position_error: float = 0.002
+    #: ... and a turn about a random axis by up to this angle (degrees).
+    rotation_error_deg: float = 2.0
+    #: Ranks 0..precision_k-1 are executed once each for the precision of the top k.
+    precision_k: int = 5
+
+    def __post_init__(self) -> None:
+        require(self.robust_k >= 1 and self.precision_k >= 1, "robust_k, precision_k >= 1")
+        require(self.position_error >= 0 and self.rotation_error_deg >= 0,
+                "execution errors must be >= 0")
+
+
+class ScoredDataset(Protocol):
+    """What the trials need of the dataset scored (an Evaluator has it): its arrays and root
+    attributes as h5io.read gives them, and its path (for the catalogue it carries)."""
+
+    dataset_path: Path
+    arrays: dict[str, dict[str, np.ndarray]]
+    attrs: dict[str, Any]
+
 
 def cloud_job(args: tuple[str, str, list[list[float]], str, np.random.SeedSequence, str]
               ) -> tuple[int, dict[str, Any]]:
@@ -64,7 +96,7 @@ def cloud_job(args: tuple[str, str, list[list[float]], str, np.random.SeedSequen
     return int(cfg["row"]), out
 
 
-def execute(ev: Evaluator, ranked: dict[int, list[Any]], cfg: ScoreConfig,
+def execute(ev: ScoredDataset, ranked: dict[int, list[Any]], cfg: ScoreConfig,
             catalogue: Catalogue | None, runner: Runner | None) -> dict[int, dict[str, Any]]:
     """Physics results of every cloud of ``ranked`` (row -> grasps of rank 0..k-1)."""
     from dataclasses import asdict

@@ -28,6 +28,9 @@ def validate_predictions(path: str | Path, attrs: dict[str, Any], split: str,
                          rows: np.ndarray) -> tuple[dict[str, Any], dict[str, Any]]:
     """The predictions' arrays and attributes, or a SchemaError saying what is wrong.
 
+    The optional sets of fields (schema.PREDICTION_OPTIONAL) a file leaves out are absent
+    from the arrays returned.
+
     Parameters
     ----------
     path : the predictions file.
@@ -39,7 +42,7 @@ def validate_predictions(path: str | Path, attrs: dict[str, Any], split: str,
     if not path.is_file():
         raise SchemaError(f"{path}: no such predictions file")
     if path.stat().st_size == 0:
-        raise SchemaError(f"{path}: empty file; write it with h5io.write_predictions")
+        raise SchemaError(f"{path}: empty file; write it with the API's PredictionsBuilder")
     try:
         arrays, pattrs = read_predictions(path)
     except SchemaError as exc:
@@ -53,8 +56,18 @@ def validate_predictions(path: str | Path, attrs: dict[str, Any], split: str,
         if str(pattrs[key]) != str(mine):
             raise SchemaError(f"{path}: made for {key} {pattrs[key]!r}, this dataset and "
                               f"split have {mine!r}; predict the right file and split")
-    cl, gr = arrays["clouds"], arrays["grasps"]
-    idx = cl["cloud_index"]
+    _check_clouds(path, arrays["clouds"]["cloud_index"], split, rows)
+    _check_values(path, arrays)
+    _check_ranks(path, arrays, split, rows)
+    cl = arrays["clouds"]
+    if "predicted_class" in cl and ((cl["predicted_class"] < 0).any()
+                                    or (cl["predicted_class"] >= len(CLASSES)).any()):
+        raise SchemaError(f"{path}: clouds/predicted_class outside 0..{len(CLASSES) - 1}")
+    return arrays, pattrs
+
+
+def _check_clouds(path: Path, idx: np.ndarray, split: str, rows: np.ndarray) -> None:
+    """Every cloud of the split answered, once."""
     if len(np.unique(idx)) != len(idx):
         raise SchemaError(f"{path}: clouds/cloud_index has duplicates")
     if set(idx.tolist()) != set(rows.tolist()):
@@ -63,22 +76,33 @@ def validate_predictions(path: str | Path, attrs: dict[str, Any], split: str,
         raise SchemaError(f"{path}: clouds/cloud_index must be exactly the {len(rows)} clouds "
                           f"of split {split} (missing [{_ids(missing)}], not in the split "
                           f"[{_ids(extra)}]); answer every cloud")
+
+
+def _check_values(path: Path, arrays: dict[str, Any]) -> None:
+    """Finite values; unit quaternions; widths within the stroke; fitness in [0, 1]."""
+    cl, gr = arrays["clouds"], arrays["grasps"]
     for g, fields in arrays.items():
         for name, v in fields.items():
             if v.dtype.kind == "f" and not np.isfinite(v).all():
                 raise SchemaError(f"{path}: {g}/{name} has NaN or infinite values")
-    for where, q in (("clouds/point_quaternion", cl["point_quaternion"]),
+    for where, q in (("clouds/point_quaternion", cl.get("point_quaternion")),
                      ("grasps/quaternion", gr["quaternion"])):
-        if len(q) and np.abs(np.linalg.norm(q, axis=-1) - 1).max() > 1e-3:
+        if q is not None and len(q) and np.abs(np.linalg.norm(q, axis=-1) - 1).max() > 1e-3:
             raise SchemaError(f"{path}: {where} holds quaternions that are not unit length")
-    for where, w in (("clouds/point_width", cl["point_width"]), ("grasps/width", gr["width"])):
-        if len(w) and (w.min() < 0 or w.max() > MAX_WIDTH + 1e-6):
+    for where, w in (("clouds/point_width", cl.get("point_width")),
+                     ("grasps/width", gr["width"])):
+        if w is not None and len(w) and (w.min() < 0 or w.max() > MAX_WIDTH + 1e-6):
             raise SchemaError(f"{path}: {where} outside the gripper's stroke 0-{MAX_WIDTH} m")
-    fit = cl["point_fitness"]
-    if fit.size and (fit.min() < 0 or fit.max() > 1):
+    fit = cl.get("point_fitness")
+    if fit is not None and fit.size and (fit.min() < 0 or fit.max() > 1):
         raise SchemaError(f"{path}: clouds/point_fitness outside [0, 1] (found "
                           f"{float(fit.min()):.3g} to {float(fit.max()):.3g}); predict a "
                           "fitness in [0, 1]")
+
+
+def _check_ranks(path: Path, arrays: dict[str, Any], split: str, rows: np.ndarray) -> None:
+    """Grasps of answered clouds only; exactly one rank-0 grasp a cloud; no rank twice."""
+    idx, gr = arrays["clouds"]["cloud_index"], arrays["grasps"]
     if not np.isin(gr["cloud_index"], idx).all():
         raise SchemaError(f"{path}: grasps/cloud_index names clouds the file does not answer")
     if len(gr["rank"]) and gr["rank"].min() < 0:
@@ -95,6 +119,3 @@ def validate_predictions(path: str | Path, attrs: dict[str, Any], split: str,
     pairs = gr["cloud_index"].astype(np.int64) * 65536 + gr["rank"].astype(np.int64)
     if len(np.unique(pairs)) != len(pairs):
         raise SchemaError(f"{path}: a cloud has two grasps of the same rank")
-    if (cl["predicted_class"] < 0).any() or (cl["predicted_class"] >= len(CLASSES)).any():
-        raise SchemaError(f"{path}: clouds/predicted_class outside 0..{len(CLASSES) - 1}")
-    return arrays, pattrs
