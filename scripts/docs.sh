@@ -6,7 +6,7 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
 bash scripts/setup.sh
 case "${1:-serve}" in
-  build) .venv/bin/mkdocs build --strict --quiet ;;
+  build) NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict --quiet ;;
   serve) .venv/bin/mkdocs serve --dev-addr 127.0.0.1:8000 ;;
   *) echo "usage: bash scripts/docs.sh [serve|build]" >&2; exit 2 ;;
 esac
