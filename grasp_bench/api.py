@@ -39,7 +39,7 @@ from grasp_bench.scoring.metrics import symmetric_angle
 from grasp_bench.scoring.references import REFERENCES, reference_predictions
 from grasp_bench.scoring.validate import MAX_WIDTH
 from grasp_bench.simulation.gripper import GripperConfig, box_corners, gripper_boxes, world_boxes
-from grasp_bench.simulation.trial import GraspTrialConfig
+from grasp_bench.simulation.trial_config import GraspTrialConfig
 from grasp_bench.transforms import canonical, matrix_to_quat, quat_to_matrix
 
 __all__ = [  # noqa: RUF022 (grouped by what a model does, not sorted)
