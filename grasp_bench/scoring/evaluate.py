@@ -79,8 +79,9 @@ class Evaluator:
     """Scores predictions for one split of one dataset file."""
 
     expected_input_format = ("predictions.h5 in the layout of docs/SCHEMA.md (schema."
-                             "PREDICTION_GROUPS): one clouds/ row per cloud of the split, "
-                             "grasps/ with exactly one rank-0 grasp for every cloud")
+                             "PREDICTION_GROUPS, the class and per-point sets optional): one "
+                             "clouds/ row per cloud of the split, grasps/ with exactly one "
+                             "rank-0 grasp for every cloud")
 
     def __init__(self, dataset: str | Path, split: str = "test"):
         self.dataset_path = Path(dataset)
