@@ -87,7 +87,8 @@ def test_every_readme_command_exists_with_its_options(line):
 
 def test_the_checker_catches_a_stale_option():
     command, path, rest = _resolve(["score", "P.h5", "--no-such-option"])
-    assert path == ["score"] and "--no-such-option" not in _option_names(command)
+    assert path == ["score"] and rest == ["P.h5", "--no-such-option"]
+    assert "--no-such-option" not in _option_names(command)
 
 
 def test_the_python_example_runs_on_tiny(tiny_dataset, tmp_path):

@@ -241,8 +241,8 @@ def _table(table: Table, columns: Sequence[Column]) -> list[str]:
 
 
 def page(columns: Sequence[Column], tables: Sequence[Table], intro: str, lede: str) -> str:
-    """index.html: the lede (a sentence or two), the intro behind a summary, one link per table, then
-    the tables. Texts may hold Markdown `code`."""
+    """index.html: the lede (a sentence or two), the intro behind a summary, one link per
+    table, then the tables. Texts may hold Markdown `code`."""
     out = ["<!DOCTYPE html>", '<html lang="en"><head><meta charset="utf-8">',
            '<meta name="viewport" content="width=device-width, initial-scale=1">',
            "<title>grasp_bench leaderboard</title>", f"<style>{_STYLE}</style></head><body>",
