@@ -109,5 +109,5 @@ def test_small_is_the_published_version(tmp_path):
     result = CliRunner().invoke(main, ["generate", "--preset", "small", "--workers", "2",
                                        "--out-dir", str(tmp_path), "--json"])
     assert result.exit_code == 0, result.output
-    summary = json.loads(result.stdout.strip().splitlines()[-1])
+    summary = json.loads(result.stdout)  # --json prints one JSON object on stdout
     assert summary["published"] is True, summary["published_line"]
