@@ -21,6 +21,7 @@ from grasp_bench.scoring.leaderboard import (
     make_entry,
     render,
     validate_entry,
+    write_entry,
     write_headline,
 )
 from grasp_bench.scoring.references import oracle_predictions
@@ -120,6 +121,45 @@ def test_entry_from_scores_and_the_cli(oracle_score, tmp_path):
                                     str(files[0]), "--seeds", "0,1", "--parameters", "10",
                                     "--command", "x"])
     assert bad.exit_code == 2 and bad.output.count("\n") == 1 and "one distinct seed" in bad.output
+
+
+def _seeds_scoring(oracle_score, successes):
+    """Copies of a real score, one per seed, with physics success ``k`` of 1,000 clouds."""
+    from grasp_bench.scoring import metrics as M
+
+    return [dict(copy.deepcopy(oracle_score), physics_success=M.rate(k, 1000))
+            for k in successes]
+
+
+@pytest.mark.parametrize("successes, disagree", [((870, 880, 861), False),
+                                                 ((870, 880, 703), True)])
+def test_an_entry_gives_every_seed_and_marks_seeds_that_disagree(oracle_score, tmp_path,
+                                                                  successes, disagree):
+    scores = _seeds_scoring(oracle_score, successes)
+    entry = make_entry(scores, seeds=[0, 1, 2], parameters=10, command="c --seed {seed}")
+    physics = entry["metrics"]["physics_success"]
+    assert physics["per_seed"] == [k / 1000 for k in successes]
+    assert physics["per_seed_ci95"] == [s["physics_success"]["ci95"] for s in scores]
+    entries = tmp_path / "lb" / "entries"
+    write_entry(entry, entries)
+    render(entries, tmp_path / "lb")
+    table = (tmp_path / "lb" / "LEADERBOARD.md").read_text()
+    low, high = min(successes) / 10, max(successes) / 10
+    assert f"| 3 ({low:.1f}–{high:.1f} %){', seeds disagree' if disagree else ''} |" in table
+    assert ("seeds disagree |" in table) is disagree
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda m: m.update(per_seed=[0.5]), "one number per seed"),
+    (lambda m: m.update(per_seed_ci95=[[0.1, 0.2]] * 2), "one \\[low, high\\] per seed"),
+    (lambda m: m.update(per_seed_ci95=[[0.3, 0.2]] * 3), "one \\[low, high\\] per seed"),
+])
+def test_malformed_seed_fields_are_refused(oracle_score, change, message):
+    entry = make_entry(_seeds_scoring(oracle_score, (1, 2, 3)), seeds=[0, 1, 2],
+                       parameters=10, command="c")
+    change(entry["metrics"]["physics_success"])
+    with pytest.raises(SchemaError, match=message):
+        validate_entry(entry)
 
 
 @pytest.mark.parametrize("bad", [{}, [1], {"model": "x"}])

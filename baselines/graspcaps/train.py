@@ -1,23 +1,25 @@
-"""Training, checkpoints and prediction for GraspCaps and the ablated network, each with the
-thesis' global heads or per-point ones (model.py), through grasp_bench's public API only
-(``grasp_bench.api``: GraspDataset to learn from, PredictionsBuilder to answer a split).
+"""Training and checkpoints for GraspCaps and the ablated network, each with the thesis' global
+heads or per-point ones (model.py), and ``run``, what `grasp-bench baseline` calls (train or
+load, then predict.py), through grasp_bench's public API only (``grasp_bench.api``).
 
 Two stages as the thesis: the whole network on the recognition set (train split), then the
 feature extractor and capsules frozen and the heads trained on the grasping set. Adam,
 deterministic seeds; on CUDA mixed precision (bfloat16) and, where the preset asks,
 torch.compile. Checkpoints are plain state dicts with their metadata, loaded with
 ``weights_only=True``, and record the content hash of the dataset they were trained on:
-another dataset is refused unless forced.
+another dataset is refused unless forced. A run records what changes its bytes besides the
+seed and the preset: torch's thread count, the versions, the device (``environment``).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import platform
 import time
 import warnings
-from collections import Counter
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,80 +28,33 @@ import torch
 
 from grasp_bench import __version__
 from grasp_bench.api import (
-    MAX_WIDTH,
     ConfigError,
     GraspBenchError,
     GraspDataset,
-    PredictionsBuilder,
-    load_toml,
     progress,
-    quat_to_matrix,
     save_figure,
     symmetric_angle,
     write_atomic,
 )
 
+from .config import PRESETS, TrainConfig, load_preset
 from .loss import total_loss
 from .model import GraspNet, NetConfig
-from .selection import preference, select
+from .predict import predict
+from .validation import Validation, held_out_rows
 
-PRESETS = Path(__file__).parent / "presets"
-
-
-@dataclass(frozen=True)
-class TrainConfig:
-    batch: int = 8
-    lr: float = 1e-3
-    stage1_epochs: int = 10
-    stage2_epochs: int = 5
-    seed: int = 0
-    net: NetConfig = field(default_factory=NetConfig)
-    #: Test-time votes (the thesis: 7) and the fitness smoothing over 100 neighbours.
-    votes: int = 7
-    smooth_k: int = 100
-    #: Gaussian sigma of the smoothing, in normalised units (the cloud spans [-1, 1]).
-    smooth_sigma: float = 0.1
-    top_k: int = 5
-    #: Grasp selection a robot would make (selection.py): the ``candidates`` best points by
-    #: smoothed predicted fitness are tried in that order, each opened wide enough for the
-    #: cloud between its fingers, and one whose gripper would pass under the table (z = 0) or
-    #: through the cloud is skipped. 0 turns it off (the best points, as they are).
-    candidates: int = 64
-    #: The selection's guarded move down (m): a grasp from above ending at most this far over
-    #: the fingertip height is taken down to it (selection.py), so that a centre predicted a
-    #: few mm too shallow still closes at the table; 0 turns it off
-    #: (docs/measurements/2026-12-21-thesis-1.5.0-baselines.md#the-guarded-move-down).
-    tip_drop: float = 0.01
-    #: The selection's preference for grasps near the cloud's centre (selection.preference:
-    #: fitness times the labels' factor 1 to this power); 0, every preset's, leaves the order
-    #: to the predicted fitness; off until every entry is predicted so
-    #: (docs/measurements/2026-12-21-thesis-1.5.0-baselines.md#a-preference-for-the-centre).
-    centre_weight: float = 0.0
-    #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
-    #: it: batch norm is in eval mode).
-    batch_predict: int = 32
-    #: The unit (metres) the loss measures width errors in (loss.py): 1 m by default (the
-    #: tiny and cpu-small presets), 1 cm in the cpu and thesis presets.
-    width_unit: float = 1.0
-    #: torch.compile the training forward pass (CUDA only: on a CPU the compile costs more
-    #: than a cpu preset's whole run saves).
-    compile: bool = False
+__all__ = ["MODELS", "PRESETS", "TrainConfig", "load_checkpoint", "load_preset", "net_for",
+           "predict", "run", "save_checkpoint", "train"]
 
 
-def load_preset(name: str) -> TrainConfig:
-    path = PRESETS / f"{name}.toml"
-    if not path.is_file():
-        valid = ", ".join(sorted(p.stem for p in PRESETS.glob("*.toml")))
-        raise ConfigError(f"unknown baseline preset {name!r}; valid presets are: {valid}")
-    data = load_toml(path)
-    net = data.pop("net", {})
-    net = {k: tuple(v) if isinstance(v, list) else v for k, v in net.items()}
-    return TrainConfig(**data, net=NetConfig(**net))
-
-
-def _loader(ds: GraspDataset, batch: int, shuffle: bool, seed: int) -> Any:
+def _loader(ds: GraspDataset, batch: int, shuffle: bool, seed: int,
+            without: np.ndarray | None = None) -> Any:
+    """Batches of ``ds``, shuffled by ``seed``, leaving out the dataset rows ``without``."""
     g = torch.Generator().manual_seed(seed)
-    return torch.utils.data.DataLoader(ds, batch_size=batch, shuffle=shuffle,  # type: ignore[arg-type]
+    data: Any = ds
+    if without is not None and len(without):
+        data = torch.utils.data.Subset(ds, np.flatnonzero(~np.isin(ds.rows, without)).tolist())
+    return torch.utils.data.DataLoader(data, batch_size=batch, shuffle=shuffle,
                                        generator=g, drop_last=False)
 
 
@@ -141,16 +96,18 @@ def _measure(net: GraspNet, loader: Any, device: str, width_unit: float = 1.0
 
 def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc: str,
             history: list[float], curves: list[dict[str, Any]] | None = None,
-            watch: Any = None, forward: Any = None, width_unit: float = 1.0) -> None:
+            watch: Any = None, forward: Any = None, width_unit: float = 1.0,
+            after: Callable[[int], dict[str, Any] | None] | None = None) -> None:
     """Train ``epochs`` epochs; ``history`` gets each epoch's mean loss, ``curves`` (if
     given) each epoch's mean training terms and, on ``watch``, held-out terms and accuracy.
-    ``forward`` is the callable run on a batch (``net``, or its torch.compile'd form)."""
+    ``forward`` is the callable run on a batch (``net``, or its torch.compile'd form);
+    ``after`` is called with each epoch (1-based) and what it returns joins the curve."""
     use_amp = device.startswith("cuda")
     forward = net if forward is None else forward
     for epoch in progress(range(epochs), desc=f"train {desc}", unit="epoch"):
         sums: dict[str, float] = {}
         n = 0
-        for batch in loader:
+        for batch in progress(loader, desc=f"{desc} epoch {epoch + 1}/{epochs}", unit="batch"):
             batch = {k: v.to(device) for k, v in batch.items()}
             # Mixed precision on CUDA in bfloat16: float32's range, so no loss scaling.
             with torch.autocast("cuda", dtype=torch.bfloat16, enabled=use_amp):
@@ -169,6 +126,9 @@ def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc
             if watch is not None:
                 row["held_out"] = _measure(net, watch, device, width_unit)
             curves.append(row)
+        checked = after(epoch + 1) if after is not None else None
+        if checked and curves is not None:
+            curves[-1]["validation"] = checked
 
 
 def curves_plot(curves: list[dict[str, Any]], out: str | Path, title: str = "") -> Path:
@@ -219,10 +179,20 @@ def net_for(model: str, cfg: NetConfig) -> GraspNet:
                     pointwise=model.endswith("-pointwise"))
 
 
+def environment(device: str) -> dict[str, Any]:
+    """What changes a run's bytes besides its seed and preset: torch's thread count (the order
+    of float sums), the versions of torch and numpy, the device and the machine."""
+    return {"torch_threads": torch.get_num_threads(), "torch": str(torch.__version__),
+            "numpy": np.__version__, "device": device, "machine": platform.machine(),
+            "cpu_count": os.cpu_count()}
+
+
 def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
           ) -> tuple[GraspNet, dict[str, Any]]:
     """Train baseline ``model`` (MODELS) on ``dataset``; returns the network and a record
-    (losses per epoch, time)."""
+    (losses per epoch, time, the environment, the validation's choice if the preset has one)."""
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
     torch.manual_seed(cfg.seed)
     t0 = time.perf_counter()
     net = net_for(model, cfg.net).to(device)
@@ -230,6 +200,7 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     recog = GraspDataset(dataset, "train", augment=True, seed=cfg.seed)
     if len(recog) == 0:
         raise GraspBenchError(f"{dataset}: no train clouds")
+    held = held_out_rows(dataset, cfg)
     history1: list[float] = []
     history2: list[float] = []
     curves: list[dict[str, Any]] = []
@@ -237,8 +208,8 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     net.train()
     forward = torch.compile(net) if cfg.compile and device.startswith("cuda") else net
-    _epochs(net, _loader(recog, cfg.batch, True, cfg.seed), opt, cfg.stage1_epochs, device,
-            "stage 1", history1, curves, watch, forward, cfg.width_unit)
+    _epochs(net, _loader(recog, cfg.batch, True, cfg.seed, held), opt, cfg.stage1_epochs,
+            device, "stage 1", history1, curves, watch, forward, cfg.width_unit)
     # Stage 2: features and capsules frozen (batch-norm statistics too), heads trained.
     frozen = [net.features] + ([net.caps] if capsules else [net.classifier])
     for m in frozen:
@@ -248,12 +219,25 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     grasping = GraspDataset(dataset, "train", grasping_only=True, augment=True, seed=cfg.seed)
     heads = [p for p in net.parameters() if p.requires_grad]
     opt = torch.optim.Adam(heads, lr=cfg.lr)
+    check = Validation(dataset, held, cfg, device) if len(held) else None
+    last = cfg.stage2_epochs
+
+    def after(epoch: int) -> dict[str, Any] | None:
+        return check(net, epoch) if check is not None and check.due(epoch, last) else None
+
     if len(grasping):
-        _epochs(net, _loader(grasping, cfg.batch, True, cfg.seed + 1), opt, cfg.stage2_epochs,
-                device, "stage 2", history2, curves, watch, forward, cfg.width_unit)
+        _epochs(net, _loader(grasping, cfg.batch, True, cfg.seed + 1, held), opt, last,
+                device, "stage 2", history2, curves, watch, forward, cfg.width_unit, after)
+    chosen = check.choose(net) if check is not None else {}
     net.eval()
-    return net, {"stage1_loss": history1, "stage2_loss": history2,
-                 "train_s": round(time.perf_counter() - t0, 1), "curves": curves}
+    record = {"stage1_loss": history1, "stage2_loss": history2,
+              "train_clouds": {"stage 1": len(recog) - len(held),
+                               "stage 2": len(grasping) - len(held)},
+              "train_s": round(time.perf_counter() - t0, 1), "curves": curves,
+              "environment": environment(device)}
+    if chosen:
+        record["validation"] = chosen
+    return net, record
 
 
 def _watch_loader(dataset: str | Path, cfg: TrainConfig) -> Any:
@@ -334,116 +318,6 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
     return net, meta
 
 
-def smooth_fitness(points: np.ndarray, fitness: np.ndarray, k: int, sigma: float
-                   ) -> np.ndarray:
-    """Each point's fitness averaged over its k nearest neighbours with Gaussian weights."""
-    from scipy.spatial import cKDTree
-
-    k = min(k, len(points))
-    d, idx = cKDTree(points).query(points, k=k)
-    w = np.exp(-0.5 * (d / sigma) ** 2)
-    return (w * fitness[idx]).sum(axis=1) / w.sum(axis=1)
-
-
-@torch.no_grad()
-def _forward_all(net: GraspNet, points: list[np.ndarray], batch: int, device: str,
-                 classify: bool = False, desc: str = "forward") -> dict[str, np.ndarray]:
-    """The network's outputs for many clouds, ``batch`` at a time (eval mode: each cloud's
-    outputs do not depend on its batch-mates), as float32 arrays stacked over the clouds;
-    with ``classify`` the class scores alone (the heads are not run)."""
-    keys = ("class_scores",) if classify else ("class_scores", "quaternion", "quality",
-                                               "width", "offset")
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in keys}
-    for s in progress(range(0, len(points), batch), desc=desc, unit="batch"):
-        x = torch.as_tensor(np.stack(points[s:s + batch])).to(device)
-        with torch.autocast("cuda", dtype=torch.bfloat16, enabled=device.startswith("cuda")):
-            o = {"class_scores": net.classify(x)} if classify else net(x)
-        for k in keys:
-            parts[k].append(o[k].float().cpu().numpy())
-    return {k: (np.concatenate(v) if v else np.zeros((0,), np.float32))
-            for k, v in parts.items()}
-
-
-@torch.no_grad()
-def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, out: str | Path,
-            device: str = "cpu") -> tuple[Path, dict[str, Any]]:
-    """Predictions for every cloud of ``split``, written as predictions.h5; returns the path
-    and accuracies (classification; fitness accuracy 1 - |y - y^| at annealed points).
-
-    Voting: the dataset stores the 1024 processed points, not the full cloud the thesis drew
-    its 7 subsets from, so the 7 votes are 7 augmented copies (rotation about z and jitter,
-    the training augmentation); the class is the mode of the votes.
-    """
-    net = net.to(device).eval()
-    plain = GraspDataset(dataset, split, as_torch=False)
-    items = [plain[i] for i in range(len(plain))]
-    outs = _forward_all(net, [it["points"] for it in items], cfg.batch_predict, device,
-                        desc=f"predict {split}")
-    # The votes' classes (clouds, votes); each copy draws its augmentation from its own
-    # generator, cloud after cloud.
-    ballots = np.zeros((len(items), 0), dtype=np.int64)
-    for v in range(cfg.votes if items else 0):
-        copy = GraspDataset(dataset, split, augment=True, seed=cfg.seed + 100 + v,
-                            as_torch=False)
-        scores_v = _forward_all(net, [copy[i]["points"] for i in range(len(copy))],
-                                cfg.batch_predict, device, classify=True,
-                                desc=f"vote {v + 1}/{cfg.votes}")["class_scores"]
-        ballots = np.column_stack([ballots, scores_v.argmax(axis=1)])
-    builder = PredictionsBuilder(dataset, split, model=net.name)
-    correct, fit_err, skipped = 0, [], 0
-    for i, item in enumerate(progress(items, desc="grasp selection", unit="cloud")):
-        scores = outs["class_scores"][i]
-        pred = (Counter(ballots[i].tolist()).most_common(1)[0][0] if ballots.shape[1]
-                else int(scores.argmax()))
-        correct += pred == int(item["class_id"])
-        quality = outs["quality"][i]
-        if item["annealed"].any():
-            fit_err.extend(np.abs(quality[item["annealed"]] - item["fitness"][item["annealed"]]))
-        cloud = plain.world_cloud(i)
-        world = item["points"].astype(np.float64) * cloud["scale"] + cloud["centre"]
-        smooth = preference(world, smooth_fitness(item["points"], quality, cfg.smooth_k,
-                                                  cfg.smooth_sigma), cfg.centre_weight)
-        quat = outs["quaternion"][i]
-        # The head is unbounded above (softplus); the gripper is not: clip to its stroke.
-        width = np.clip(outs["width"][i], 0.0, MAX_WIDTH)
-        position, rotation, opening, score, skip = _choose(
-            world, smooth, quat, width, outs["offset"][i].astype(np.float64), cfg)
-        skipped += skip
-        builder.add(int(item["index"]), position, rotation, opening, score,
-                    class_scores=scores, predicted_class=pred, point_quaternion=quat,
-                    point_width=width, point_fitness=quality)
-    path = builder.write(out)
-    n = max(len(plain), 1)
-    return path, {"split": split, "clouds": len(plain),
-                  "classification_accuracy": round(correct / n, 4),
-                  "fitness_accuracy": round(1 - float(np.mean(fit_err)), 4) if fit_err else None,
-                  "skipped_per_cloud": round(skipped / n, 2)}
-
-
-def _choose(world: np.ndarray, smooth: np.ndarray, quat: np.ndarray, width: np.ndarray,
-            offset: np.ndarray, cfg: TrainConfig
-            ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int]:
-    """A cloud's ranked grasps, best first, from its per-point outputs: world points (n, 3)
-    metres, the smoothed preference (n,), quaternions (n, 4), widths (n,) and approach
-    offsets (n,) metres. The candidates are the best points by preference (the selection's,
-    selection.py, unless ``cfg.candidates`` is 0); returns the top_k's centres (k, 3),
-    quaternions (k, 4) with w >= 0, openings (k,), scores (k,) (their preference), and how
-    many candidates the selection skipped before its top grasp."""
-    order = np.argsort(-smooth, kind="stable")[: max(cfg.candidates, cfg.top_k)]
-    q = quat[order].astype(np.float64)
-    q = q * np.where(q[:, :1] >= 0, 1.0, -1.0)
-    # The grasp centre: the point moved by the predicted offset along the approach.
-    at = world[order] - offset[order, None] * quat_to_matrix(q)[:, :, 0]
-    opening = width[order].astype(np.float64)
-    skipped = 0
-    if cfg.candidates:
-        chosen, at, opening, skipped = select(world, at, q, opening, cfg.top_k,
-                                              drop=cfg.tip_drop)
-    else:
-        chosen = np.arange(min(cfg.top_k, len(order)))
-    return at[chosen], q[chosen], opening[chosen], smooth[order[chosen]], skipped
-
-
 #: The preset fields ``run``'s ``selection`` may replace: prediction only, never training.
 SELECTION_FIELDS = ("candidates", "top_k", "tip_drop", "centre_weight")
 
@@ -472,11 +346,14 @@ def with_selection(cfg: TrainConfig, selection: dict[str, str]) -> TrainConfig:
 
 def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: str = "cpu",
         checkpoint: str | Path | None = None, force: bool = False, split: str = "test",
-        seed: int | None = None, selection: dict[str, str] | None = None) -> dict[str, Any]:
+        seed: int | None = None, selection: dict[str, str] | None = None,
+        threads: int | None = None) -> dict[str, Any]:
     """Train (or load ``checkpoint``), predict ``split`` and report; what `grasp-bench
     baseline` calls. ``seed`` replaces the preset's training seed (leaderboard entries are
     means over several); it names the checkpoint and predictions files. ``selection``
-    replaces the preset's grasp selection settings (``SELECTION_FIELDS``) for the prediction."""
+    replaces the preset's grasp selection settings (``SELECTION_FIELDS``) for the prediction;
+    a centre weight the run's validation chose is used unless ``selection`` names one.
+    ``threads`` replaces the preset's torch thread count."""
     if model not in MODELS:
         raise ConfigError(f"unknown model {model!r}; valid: {', '.join(MODELS)}")
     if device.startswith("cuda") and not torch.cuda.is_available():
@@ -484,14 +361,20 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
     cfg = with_selection(load_preset(preset), selection or {})
     if seed is not None:
         cfg = dataclasses.replace(cfg, seed=seed)
+    if threads is not None:
+        cfg = dataclasses.replace(cfg, threads=threads)
+    if cfg.threads:
+        torch.set_num_threads(cfg.threads)
     out = Path(out)
     if checkpoint is not None:
-        net, _ = load_checkpoint(checkpoint, dataset, force)
+        net, meta = load_checkpoint(checkpoint, dataset, force)
+        chosen = meta.get("record", {}).get("validation", {})
         record: dict[str, Any] = {"checkpoint": str(checkpoint)}
     else:
         net, record = train(dataset, cfg, model, device)
-        ckpt = save_checkpoint(out / f"{model}-{preset}-seed{cfg.seed}.pt", net, cfg, dataset,
-                               record)
+        chosen = record.get("validation", {})
+        ckpt = save_checkpoint(out / f"{model}-{Path(preset).stem}-seed{cfg.seed}.pt", net,
+                               cfg, dataset, record)
         record["checkpoint"] = str(ckpt)
         # The learning curves beside the checkpoint: JSON, and a PNG a person reads.
         curves = record.pop("curves")
@@ -500,6 +383,8 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
         record["curves_png"] = str(curves_plot(
             curves, stem.with_name(stem.name + ".curves.png"),
             f"{model} {preset} seed {cfg.seed}: loss terms and held-out accuracy per epoch"))
+    if "centre_weight" in chosen and "centre_weight" not in (selection or {}):
+        cfg = dataclasses.replace(cfg, centre_weight=float(chosen["centre_weight"]))
     t0 = time.perf_counter()
     path, scores = predict(net, dataset, split, cfg,
                            out / f"predictions-{model}-{split}-seed{cfg.seed}.h5", device)
@@ -507,7 +392,8 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
     parameters = sum(p.numel() for p in net.parameters())
     return {"model": model, "preset": preset, "seed": cfg.seed, "parameters": parameters,
             "selection": {k: getattr(cfg, k) for k in SELECTION_FIELDS},
-            "predictions": str(path), **record, **scores}
+            "predictions": str(path), **record, **scores,
+            "environment": environment(device)}
 
 
 def graspcaps(**kwargs: Any) -> dict[str, Any]:

@@ -228,9 +228,12 @@ def _baselines() -> dict[str, Any]:
               help="Replace a grasp selection setting of the preset for the prediction "
                    "(candidates, top_k, tip_drop, centre_weight; repeatable), e.g. "
                    "--select tip_drop=0 --select centre_weight=1.")
+@click.option("--threads", type=click.IntRange(min=1), default=None, metavar="N",
+              help="torch's thread count for training and prediction (default: the preset's, "
+                   "else torch's); recorded in the output, as it changes a checkpoint's bytes.")
 def baseline_cmd(name: str, preset: str, dataset: Path, out_dir: Path, device: str,
                  checkpoint: Path | None, force: bool, split: str, seed: int | None,
-                 select: tuple[str, ...]) -> None:
+                 select: tuple[str, ...], threads: int | None) -> None:
     """Train (or load) baseline NAME, predict a split, and report its accuracies. Baselines
     are found through the entry-point group grasp_bench.baselines."""
     found = _baselines()
@@ -241,7 +244,9 @@ def baseline_cmd(name: str, preset: str, dataset: Path, out_dir: Path, device: s
     bad = [item for item, (k, eq, v) in zip(select, pairs, strict=True) if not (k and eq and v)]
     if bad:
         raise GraspBenchError(f"--select {bad[0]!r}: expected KEY=VALUE, e.g. centre_weight=1")
-    extra = {"selection": {k: v for k, _, v in pairs}} if select else {}
+    extra: dict[str, Any] = {"selection": {k: v for k, _, v in pairs}} if select else {}
+    if threads is not None:  # only when asked: an entry point of another project may not take it
+        extra["threads"] = threads
     result = found[name].load()(preset=preset, dataset=dataset, out=out_dir, device=device,
                                 checkpoint=checkpoint, force=force, split=split, seed=seed,
                                 **extra)

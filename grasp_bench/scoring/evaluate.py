@@ -154,6 +154,24 @@ class Evaluator:
         out["per_cloud"] = [per_cloud[int(r)] for r in rows]
         return out
 
+    def trials(self, grasps: dict[int, list[tuple[np.ndarray, np.ndarray, float] | None]],
+               cfg: ScoreConfig | None = None, runner: Runner | None = None
+               ) -> dict[int, dict[str, Any]]:
+        """Execute ranked grasps in physics on any clouds of the dataset, without a predictions
+        file: ``grasps`` maps a cloud row (``GraspDataset`` items' ``index``, any split: a
+        validation set drawn from train, say) to its grasps best first, each (position (3,),
+        quaternion (4,) w x y z, width) as ``ranked_grasps`` gives them, the first not None.
+        Returns per row what ``score``'s per-cloud entries hold: ``physics`` (the top grasp at
+        its pose), ``robust`` (under ``cfg``'s execution error) and ``precision`` (the ranks
+        executed once each), with the scorer's seeds, so the same grasps give the same result."""
+        n = len(self.arrays["clouds"]["split"])
+        bad = [r for r, g in grasps.items() if not 0 <= int(r) < n or not g or g[0] is None]
+        if bad:
+            raise GraspBenchError(f"trials: cloud row {bad[0]} is not a row of {self.dataset_path} "
+                                  f"(0..{n - 1}) with a top grasp; pass rows with their grasps")
+        return execute(self, {int(r): list(g) for r, g in grasps.items()}, cfg or ScoreConfig(),
+                       None, runner)
+
     def _per_class(self, per_cloud: dict[int, dict[str, Any]], cfg: ScoreConfig
                    ) -> dict[str, Any]:
         out: dict[str, Any] = {}
