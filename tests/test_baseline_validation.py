@@ -49,14 +49,16 @@ def preset(tmp_path_factory):
 def test_the_validation_set_is_train_clouds_the_same_for_every_seed(tiny_dataset, preset):
     path = tiny_dataset[0]
     cfg = load_preset(str(preset))
+    train = GraspDataset(path, "train", as_torch=False).rows
     grasping = GraspDataset(path, "train", grasping_only=True, as_torch=False).rows
     rows = held_out_rows(path, cfg)
-    assert len(rows) == 4 and set(rows) <= set(grasping)
+    # Train clouds the labelled stage 2 does not learn from: physics needs no labels.
+    assert len(rows) == 4 and set(rows) <= set(train) - set(grasping)
     assert (held_out_rows(path, dataclasses.replace(cfg, seed=7)) == rows).all()
     assert not (held_out_rows(path, dataclasses.replace(cfg, val_seed=1)) == rows).all()
     assert len(held_out_rows(path, dataclasses.replace(cfg, val_clouds=0))) == 0
     with pytest.raises(ConfigError, match="hold out fewer"):
-        held_out_rows(path, dataclasses.replace(cfg, val_clouds=len(grasping)))
+        held_out_rows(path, dataclasses.replace(cfg, val_clouds=len(train) - len(grasping) + 1))
 
 
 def test_training_keeps_the_best_network_the_validation_saw(tiny_dataset, preset):
@@ -65,7 +67,7 @@ def test_training_keeps_the_best_network_the_validation_saw(tiny_dataset, preset
     net, record = train(path, cfg, "graspcaps-pointwise")
     recog = GraspDataset(path, "train", as_torch=False)
     grasping = GraspDataset(path, "train", grasping_only=True, as_torch=False)
-    assert record["train_clouds"] == {"stage 1": len(recog) - 4, "stage 2": len(grasping) - 4}
+    assert record["train_clouds"] == {"stage 1": len(recog) - 4, "stage 2": len(grasping)}
     chosen = record["validation"]
     assert [h["epoch"] for h in chosen["history"]] == [2, 4]
     every = [(h[f"{w:g}"], -h["epoch"]) for h in chosen["history"] for w in (0.0, 1.0)]

@@ -231,8 +231,8 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     chosen = check.choose(net) if check is not None else {}
     net.eval()
     record = {"stage1_loss": history1, "stage2_loss": history2,
-              "train_clouds": {"stage 1": len(recog) - len(held),
-                               "stage 2": len(grasping) - len(held)},
+              "train_clouds": {"stage 1": int((~np.isin(recog.rows, held)).sum()),
+                               "stage 2": int((~np.isin(grasping.rows, held)).sum())},
               "train_s": round(time.perf_counter() - t0, 1), "curves": curves,
               "environment": environment(device)}
     if chosen:

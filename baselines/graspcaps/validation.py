@@ -1,13 +1,15 @@
 """Early checkpoint choice on a validation set drawn from the train split, never from test,
 and judged as the scorer judges: the top grasp executed in physics.
 
-``val_clouds`` clouds of the grasping set, drawn with ``val_seed`` (the same set for every
-training seed), are held out of both stages. Every ``val_every`` stage-2 epochs and at its
-last, the network's top grasp on each (``predict.cloud_grasps``, as the test prediction makes
-it) is executed once at its pose with the scorer's trial, once for each centre weight of
-``val_centre_weights``; the weights of the network and the centre weight with the most
-successes are kept (ties: the earlier epoch, then the first weight listed). Why and what it
-changed: docs/measurements/2026-12-22-seed-robustness.md.
+``val_clouds`` train clouds outside the grasping set, drawn with ``val_seed`` (the same set
+for every training seed), are held out of stage 1; stage 2's labelled clouds, few (280 of
+thesis 1.5.0's 3,190 train clouds), are all kept: physics needs no labels. Every
+``val_every`` stage-2 epochs and at its last, the network's top grasp on each
+(``predict.cloud_grasps``, as the test prediction makes it) is executed once at its pose
+with the scorer's trial, once for each centre weight of ``val_centre_weights``; the weights
+of the network and the centre weight with the most successes are kept (ties: the earlier
+epoch, then the first weight listed). Why and what it changed:
+docs/measurements/2026-12-22-seed-robustness.md.
 """
 
 from __future__ import annotations
@@ -30,13 +32,16 @@ AT_THE_POSE = ScoreConfig(robust_k=1, precision_k=1)
 
 
 def held_out_rows(dataset: str | Path, cfg: TrainConfig) -> np.ndarray:
-    """The dataset rows of the validation clouds (sorted; empty when ``val_clouds`` is 0)."""
+    """The dataset rows of the validation clouds (sorted; empty when ``val_clouds`` is 0):
+    train clouds outside the grasping set."""
     if cfg.val_clouds <= 0:
         return np.zeros(0, dtype=np.int64)
-    rows = GraspDataset(dataset, "train", grasping_only=True, as_torch=False).rows
-    if cfg.val_clouds >= len(rows):
+    train = GraspDataset(dataset, "train", as_torch=False).rows
+    grasping = GraspDataset(dataset, "train", grasping_only=True, as_torch=False).rows
+    rows = np.setdiff1d(train, grasping)
+    if cfg.val_clouds > len(rows):
         raise ConfigError(f"val_clouds = {cfg.val_clouds}: {dataset} has only {len(rows)} "
-                          "train clouds in its grasping set; hold out fewer")
+                          "train clouds outside its grasping set; hold out fewer")
     pick = np.random.default_rng(cfg.val_seed).permutation(len(rows))[:cfg.val_clouds]
     return np.sort(rows[pick]).astype(np.int64)
 
@@ -45,7 +50,7 @@ class Validation:
     """The validation set of one run and the best network seen on it."""
 
     def __init__(self, dataset: str | Path, rows: np.ndarray, cfg: TrainConfig, device: str):
-        self.data = GraspDataset(dataset, "train", grasping_only=True, as_torch=False)
+        self.data = GraspDataset(dataset, "train", as_torch=False)
         self.positions = np.flatnonzero(np.isin(self.data.rows, rows))
         self.points = [self.data[int(i)]["points"] for i in self.positions]
         self.evaluator = Evaluator(dataset, "train")
