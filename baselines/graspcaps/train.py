@@ -53,7 +53,8 @@ def _loader(ds: GraspDataset, batch: int, shuffle: bool, seed: int,
     g = torch.Generator().manual_seed(seed)
     data: Any = ds
     if without is not None and len(without):
-        data = torch.utils.data.Subset(ds, np.flatnonzero(~np.isin(ds.rows, without)).tolist())
+        keep = np.flatnonzero(~np.isin(ds.rows, without)).tolist()
+        data = torch.utils.data.Subset(ds, keep)  # type: ignore[arg-type]
     return torch.utils.data.DataLoader(data, batch_size=batch, shuffle=shuffle,
                                        generator=g, drop_last=False)
 

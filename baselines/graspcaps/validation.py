@@ -74,7 +74,7 @@ class Validation:
         row: dict[str, Any] = {"epoch": epoch}
         for weight in self.cfg.val_centre_weights:
             cfg = dataclasses.replace(self.cfg, centre_weight=weight, top_k=1)
-            grasps = {}
+            grasps: dict[int, list[tuple[np.ndarray, np.ndarray, float] | None]] = {}
             for j, i in enumerate(self.positions):
                 at, quat, width, _, _ = cloud_grasps(self.data, int(i), self.points[j],
                                                      {k: v[j] for k, v in outs.items()}, cfg)
