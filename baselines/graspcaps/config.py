@@ -42,6 +42,10 @@ class TrainConfig:
     #: to the predicted fitness; off until every entry is predicted so
     #: (docs/measurements/2026-12-21-thesis-1.5.0-baselines.md#a-preference-for-the-centre).
     centre_weight: float = 0.0
+    #: Whether the predicted width may open the gripper wider than the cloud between the
+    #: fingers asks (selection.centred); false opens it for what the cloud shows alone
+    #: (docs/measurements/2026-12-22-seed-robustness.md#where-the-failing-seed-grasps).
+    predicted_width: bool = True
     #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
     #: it: batch norm is in eval mode).
     batch_predict: int = 32

@@ -126,7 +126,8 @@ def choose(world: np.ndarray, smooth: np.ndarray, quat: np.ndarray, width: np.nd
     q = q * np.where(q[:, :1] >= 0, 1.0, -1.0)
     # The grasp centre: the point moved by the predicted offset along the approach.
     at = world[order] - offset[order, None] * quat_to_matrix(q)[:, :, 0]
-    opening = width[order].astype(np.float64)
+    # The selection opens for what the cloud shows; a predicted width only opens it wider.
+    opening = (width[order] if cfg.predicted_width else np.zeros(len(order))).astype(np.float64)
     skipped = 0
     if cfg.candidates:
         chosen, at, opening, skipped = select(world, at, q, opening, cfg.top_k,

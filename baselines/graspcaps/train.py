@@ -320,7 +320,7 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
 
 
 #: The preset fields ``run``'s ``selection`` may replace: prediction only, never training.
-SELECTION_FIELDS = ("candidates", "top_k", "tip_drop", "centre_weight")
+SELECTION_FIELDS = ("candidates", "top_k", "tip_drop", "centre_weight", "predicted_width")
 
 
 def with_selection(cfg: TrainConfig, selection: dict[str, str]) -> TrainConfig:
@@ -334,13 +334,14 @@ def with_selection(cfg: TrainConfig, selection: dict[str, str]) -> TrainConfig:
                               f"{', '.join(SELECTION_FIELDS)} (training settings are the preset's)")
         kind = type(getattr(cfg, key))
         try:
-            value = kind(text)
-        except ValueError:
+            value = kind(text) if kind is not bool else {"true": True, "false": False}[text]
+        except (KeyError, ValueError):
             value = None
         least = 1 if key == "top_k" else 0
         if value is None or not value >= least:
-            raise ConfigError(f"--select {key}={text}: expected {kind.__name__} >= {least} "
-                              f"(the preset's is {getattr(cfg, key)})")
+            want = "true or false" if kind is bool else f"{kind.__name__} >= {least}"
+            raise ConfigError(f"--select {key}={text}: expected {want} (the preset's is "
+                              f"{getattr(cfg, key)})")
         changes[key] = value
     return dataclasses.replace(cfg, **changes)
 
