@@ -6,7 +6,10 @@ seed that fails from one that holds (docs/measurements/2026-12-22-seed-robustnes
 Per class and model: physics success at the pose, the top grasp's horizontal distance from
 the cloud's centroid (median, mm) and that distance over the cloud's radius, the share
 approaching from above (approach at least 30 degrees below the horizontal), the opening (mm)
-and the predicted fitness at the chosen grasp (the selection's score). Last line: one JSON
+the predicted fitness at the chosen grasp (the selection's score) and the angle between the
+closing direction and the cloud's narrow side on the table (its xy minor principal axis; 0:
+the fingers close across the narrow side, 90: along the long one), and the grasp centre's
+height over the table beside the cloud's highest point (mm, medians). Last line: one JSON
 object with every figure and the machine's core count.
 """
 
@@ -41,10 +44,16 @@ def per_class(dataset: str, predictions: str, score: str) -> dict[str, dict[str,
         centroid = pts.mean(axis=0)
         radius = float(np.linalg.norm(pts[:, :2] - centroid[:2], axis=1).max())
         d = float(np.linalg.norm(gr["position"][g][:2] - centroid[:2]))
-        approach = quat_to_matrix(gr["quaternion"][g].astype(np.float64)[None])[0][:, 0]
+        frame = quat_to_matrix(gr["quaternion"][g].astype(np.float64)[None])[0]
+        approach, closing = frame[:, 0], frame[:2, 1]
+        # The cloud's narrow direction on the table: its xy minor principal axis.
+        _, vecs = np.linalg.eigh(np.cov((pts[:, :2] - centroid[:2]).T))
+        across = abs(float(closing @ vecs[:, 0])) / max(float(np.linalg.norm(closing)), 1e-9)
         cls = CLASSES[int(data[i]["class_id"])]
         rows[cls].append([held[r], 1000 * d, d / max(radius, 1e-9), approach[2] <= -0.5,
-                          1000 * float(gr["width"][g]), float(gr["score"][g])])
+                          1000 * float(gr["width"][g]), float(gr["score"][g]),
+                          float(np.degrees(np.arccos(min(across, 1.0)))),
+                          1000 * float(gr["position"][g][2]), 1000 * float(pts[:, 2].max())])
     out = {}
     for c, v in rows.items():
         if not v:
@@ -55,7 +64,10 @@ def per_class(dataset: str, predictions: str, score: str) -> dict[str, dict[str,
                   "off_centre_of_radius": round(float(np.median(a[:, 2])), 2),
                   "from_above": round(a[:, 3].mean(), 2),
                   "opening_mm": round(float(np.median(a[:, 4])), 1),
-                  "score": round(float(np.median(a[:, 5])), 3)}
+                  "score": round(float(np.median(a[:, 5])), 3),
+                  "closing_off_narrow_deg": round(float(np.median(a[:, 6])), 1),
+                  "centre_height_mm": round(float(np.median(a[:, 7])), 1),
+                  "cloud_top_mm": round(float(np.median(a[:, 8])), 1)}
     return out
 
 
@@ -67,7 +79,7 @@ def main(argv: list[str]) -> None:
         predictions, _, score = files.partition(":")
         figures[label] = per_class(dataset, predictions, score)
     keys = ("physics", "off_centre_mm", "off_centre_of_radius", "from_above", "opening_mm",
-            "score")
+            "score", "closing_off_narrow_deg", "centre_height_mm", "cloud_top_mm")
     print("| class | model | " + " | ".join(keys) + " |")
     print("|---|---|" + "---|" * len(keys))
     for c in CLASSES:

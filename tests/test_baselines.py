@@ -326,6 +326,7 @@ def test_select_replaces_only_selection_settings_with_one_line_errors(trained, t
     for bad, says in ((["--select", "lr=0.1"], "not a selection setting"),
                       (["--select", "centre_weight=much"], "expected float >= 0"),
                       (["--select", "top_k=0"], "expected int >= 1"),
+                      (["--select", "predicted_width=0"], "expected true or false"),
                       (["--select", "tip_drop"], "expected KEY=VALUE")):
         r = CliRunner().invoke(main, [*base, *bad])
         assert r.exit_code == 2 and says in r.output and len(r.output.strip().splitlines()) == 1
@@ -334,7 +335,16 @@ def test_select_replaces_only_selection_settings_with_one_line_errors(trained, t
     assert r.exit_code == 0, r.output
     report = json.loads(r.output)
     assert report["selection"] == {"candidates": 64, "top_k": 5, "tip_drop": 0.0,
-                                   "centre_weight": 1.0}
+                                   "centre_weight": 1.0, "predicted_width": True}
+    # Without the predicted width the gripper opens for what the cloud shows, never wider.
+    widths = {}
+    for flag in ("true", "false"):
+        r = CliRunner().invoke(main, [*base, "--select", f"predicted_width={flag}"])
+        assert r.exit_code == 0, r.output
+        grasps = read_predictions(json.loads(r.output)["predictions"])[0]["grasps"]
+        widths[flag] = grasps["width"][grasps["rank"] == 0].astype(float)
+    assert (widths["false"] <= widths["true"] + 1e-9).all()
+    assert (widths["false"] < widths["true"] - 1e-3).any()
 
 
 @pytest.mark.parametrize("model", ["graspcaps", "graspcaps-pointwise"])
