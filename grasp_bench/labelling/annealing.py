@@ -433,30 +433,37 @@ class _Annealer:
 def label_cloud(points: np.ndarray, normals: np.ndarray, cfg: AnnealConfig,
                 rng: np.random.Generator, *, true_mesh: tuple[np.ndarray, np.ndarray] | None
                 = None, camera_position: np.ndarray | None = None,
-                timings: dict[str, float] | None = None) -> Labels:
+                timings: dict[str, float] | None = None,
+                collision: CollisionScene | None = None) -> Labels:
     """Label a processed cloud (n, 3) world frame with ``cfg.n_grasps`` annealed grasps.
 
     The collision mesh is ``true_mesh`` in "true" mode and ``cloud_mesh`` of the cloud in
-    "cloud" mode (which needs ``camera_position``). Degenerate clouds (too few points, all on
-    a line or in one spot) give no grasps and a reason, logged, rather than an error.
+    "cloud" mode (which needs ``camera_position``); ``collision``, when given, is used
+    instead of either (a clutter scene's, labelling/scene_labels.py). Degenerate clouds (too
+    few points, all on a line or in one spot) give no grasps and a reason, logged, rather
+    than an error.
     """
     pts = np.asarray(points, dtype=np.float64)
     nrm = np.asarray(normals, dtype=np.float64)
     reason = _degenerate(pts, nrm)
-    if reason is None and cfg.collision_mesh == "true" and true_mesh is None:
-        reason = "collision_mesh 'true' needs the object's true mesh"
-    if reason is None and cfg.collision_mesh == "cloud" and camera_position is None:
-        reason = "collision_mesh 'cloud' needs the camera position"
+    if reason is None and collision is None:
+        if cfg.collision_mesh == "true" and true_mesh is None:
+            reason = "collision_mesh 'true' needs the object's true mesh"
+        elif cfg.collision_mesh == "cloud" and camera_position is None:
+            reason = "collision_mesh 'cloud' needs the camera position"
     if reason is not None:
         log.warning("no grasps: %s", reason)
         return Labels.empty(reason)
-    if cfg.collision_mesh == "true":
-        assert true_mesh is not None
-        v, fcs = true_mesh
+    if collision is not None:
+        scene = collision
     else:
-        assert camera_position is not None
-        v, fcs = cloud_mesh(pts, nrm, camera_position)
-    scene = CollisionScene(v, fcs)
+        if cfg.collision_mesh == "true":
+            assert true_mesh is not None
+            v, fcs = true_mesh
+        else:
+            assert camera_position is not None
+            v, fcs = cloud_mesh(pts, nrm, camera_position)
+        scene = CollisionScene(v, fcs)
     index = np.sort(rng.choice(len(pts), cfg.n_grasps, replace=cfg.n_grasps > len(pts)))
     starts = None
     if cfg.person_starts:

@@ -217,6 +217,13 @@ class Catalogue:
             raise BadMeshError(f"{path}: holds no triangles; rebuild or re-import it")
         return mesh
 
+    def posed_mesh(self, name: str, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The true mesh of ``name`` moved to ``pose`` (4, 4): (vertices (n, 3) float64 world
+        frame, faces (m, 3))."""
+        mesh = self.mesh(name)
+        v = np.asarray(mesh.vertices, dtype=np.float64) @ pose[:3, :3].T + pose[:3, 3]
+        return v, np.asarray(mesh.faces)
+
     def verify(self) -> list[str]:
         """Check every file against its manifest sha256; return one line per mismatch."""
         problems = []

@@ -124,6 +124,4 @@ def static_meshes(cfg: SceneConfig) -> list[tuple[np.ndarray, np.ndarray]]:
 def posed_mesh(catalogue: Catalogue, name: str, pose: np.ndarray
                ) -> tuple[np.ndarray, np.ndarray]:
     """The true mesh of ``name`` moved to ``pose``: (vertices (n, 3) world frame, faces)."""
-    mesh = catalogue.mesh(name)
-    v = np.asarray(mesh.vertices, dtype=np.float64) @ pose[:3, :3].T + pose[:3, 3]
-    return v, np.asarray(mesh.faces)
+    return catalogue.posed_mesh(name, pose)

@@ -10,6 +10,7 @@ box, containment by trimesh), against which tests hold it.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -33,6 +34,17 @@ def _bvh(vertices: np.ndarray, faces: np.ndarray) -> Any:
     model.addSubModel(np.asarray(vertices, dtype=np.float64), np.asarray(faces, dtype=np.int64))
     model.endModel()
     return fcl.CollisionObject(model, fcl.Transform())
+
+
+def merge_meshes(meshes: Sequence[tuple[np.ndarray, np.ndarray]]
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Several meshes (vertices, faces) as one: vertices (n, 3) float64, faces (m, 3) int64,
+    and the index of the mesh each vertex came from (n,)."""
+    offsets = np.cumsum([0] + [len(v) for v, _ in meshes])
+    v = np.concatenate([np.asarray(v, dtype=np.float64) for v, _ in meshes])
+    f = np.concatenate([np.asarray(f, dtype=np.int64) + o
+                        for (_, f), o in zip(meshes, offsets[:-1], strict=True)])
+    return v, f, np.repeat(np.arange(len(meshes)), np.diff(offsets))
 
 
 class CollisionScene:

@@ -156,8 +156,15 @@ class TrialRig:
 
     def place_object(self, object_pose: np.ndarray) -> None:
         """Spawn the object at ``object_pose`` ((4, 4) float64, object frame in the world)."""
-        sim, p, c, model = self.sim, self.p, self.c, self.model
-        self.obj = obj = sim.add_object(
+        p, c = self.p, self.c
+        self.obj = obj = self.spawn(self.model, object_pose)
+        self.rest_com = np.asarray(p.getBasePositionAndOrientation(obj, physicsClientId=c)[0])
+
+    def spawn(self, model: ObjectModel, object_pose: np.ndarray) -> int:
+        """Spawn ``model`` at ``object_pose`` with the trial's contact settings; its body id
+        (place_object for the grasped object; scene trials add its neighbours with it)."""
+        sim, p, c = self.sim, self.p, self.c
+        obj = sim.add_object(
             model.entry, model.collision_file, object_pose[:3, 3],
             matrix_to_quat(object_pose[:3, :3]), inertia=model.inertia,
             shape=sim.collision_shape(model.collision_file, COLLISION_MARGIN))
@@ -168,7 +175,7 @@ class TrialRig:
         # pybullet hands a removed body's id to the next body and keeps its collision filters:
         # switch the table back on (watch_table may have left it off for the last trial's).
         p.setCollisionFilterPair(obj, sim.table, -1, -1, 1, physicsClientId=c)
-        self.rest_com = np.asarray(p.getBasePositionAndOrientation(obj, physicsClientId=c)[0])
+        return int(obj)
 
     def _gripper_body(self) -> int:
         """The gripper as one multibody at the start pose: gantry, palm, two fingers."""
@@ -260,11 +267,16 @@ class TrialRig:
                                          positionGains=_GAINS, velocityGains=_GAINS,
                                          physicsClientId=self.c)
 
-    def touching(self, link: int) -> bool:
-        """Whether the object touches gripper link ``link`` (within TOUCH_DISTANCE)."""
+    def touching(self, link: int, obj: int | None = None) -> bool:
+        """Whether the object (or body ``obj``) touches gripper link ``link`` (within
+        TOUCH_DISTANCE)."""
         return any(pt[8] < TOUCH_DISTANCE for pt in
-                   self.p.getContactPoints(self.body, self.obj, linkIndexA=link,
-                                           physicsClientId=self.c))
+                   self.p.getContactPoints(self.body, self.obj if obj is None else obj,
+                                           linkIndexA=link, physicsClientId=self.c))
+
+    def grips(self, obj: int) -> bool:
+        """Whether body ``obj`` touches both fingers."""
+        return self.touching(_LEFT, obj) and self.touching(_RIGHT, obj)
 
     def record(self, phase: str) -> None:
         """Append a trace record of ``phase`` (see grasp_trial), when tracing."""
