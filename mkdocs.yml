@@ -61,6 +61,7 @@ nav:
       - Sensing: stages/sensing.md
       - Labelling: stages/labelling.md
       - Data: stages/data.md
+      - Clutter scenes: stages/clutter.md
       - Scoring: stages/scoring.md
       - Baselines: stages/baselines.md
   - Reference:

@@ -23,6 +23,7 @@ import numpy as np
 from grasp_bench.config import load_preset, require
 from grasp_bench.sensing.camera import (
     CameraConfig,
+    Render,
     add_noise,
     camera_pose,
     depth_to_points,
@@ -86,10 +87,12 @@ class SceneCloud:
 
 @dataclass(frozen=True)
 class SceneCapture:
-    """One synthetic scene capture: the settled scene, the camera, the cloud, the timings."""
+    """One synthetic scene capture: the settled scene, the camera, the render before noise
+    (camera.Render: mesh id i + 1 is object i), the cloud, the timings."""
 
     scene: ClutterScene
     camera_pose: np.ndarray
+    render: Render
     cloud: SceneCloud
     timings: dict[str, float]
 
@@ -169,7 +172,7 @@ def capture_scene(catalogue: Catalogue, names: list[str] | tuple[str, ...], kind
     t0 = time.perf_counter()
     cloud = process_scene(raw, raw_instance, len(scene.names), cfg, prep_rng, pose[:3, 3])
     t["preprocess"] = time.perf_counter() - t0
-    return SceneCapture(scene, pose, cloud, t)
+    return SceneCapture(scene, pose, render, cloud, t)
 
 
 def point_classes(instance: np.ndarray, class_ids: np.ndarray) -> np.ndarray:

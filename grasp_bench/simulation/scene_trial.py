@@ -68,17 +68,25 @@ class SceneModel:
         self.vertices, self.faces, self.owner = merge_meshes(
             [catalogue.posed_mesh(n, p) for n, p in zip(self.names, self.poses, strict=True)])
         self.collision = CollisionScene(self.vertices, self.faces, table=False)
-        self._tree: Any = None
+        self._surfaces: Any = None
 
     def nearest(self, point: np.ndarray) -> int:
-        """The object whose true mesh is nearest ``point`` (3,) (by its nearest vertex;
-        the meshes are dense, a few mm apart)."""
-        if self._tree is None:
-            from scipy.spatial import cKDTree
+        """The object whose true surface is nearest ``point`` (3,) (Open3D's distance query
+        on each mesh: a vertex count says nothing of a flat face's extent)."""
+        import importlib
 
-            self._tree = cKDTree(self.vertices)
-        _, i = self._tree.query(np.asarray(point, dtype=np.float64))
-        return int(self.owner[int(i)])
+        o3d: Any = importlib.import_module("open3d")
+        if self._surfaces is None:
+            self._surfaces = []
+            for i in range(len(self.names)):
+                faces = self.faces[self.owner[self.faces[:, 0]] == i]
+                rc = o3d.t.geometry.RaycastingScene()
+                rc.add_triangles(o3d.core.Tensor(self.vertices.astype(np.float32)),
+                                 o3d.core.Tensor(faces.astype(np.uint32)))
+                self._surfaces.append(rc)
+        q = o3d.core.Tensor(np.asarray(point, dtype=np.float32).reshape(1, 3))
+        return int(np.argmin([float(rc.compute_distance(q).numpy()[0])
+                              for rc in self._surfaces]))
 
     def planning_model(self, i: int) -> ObjectModel:
         """Object ``i``'s model with the whole scene's collision geometry (world frame, so
