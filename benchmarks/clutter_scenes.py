@@ -90,7 +90,7 @@ def main(scenes: int = 10, config: str = "default", sheet: str = "docs/clutter_s
                 best_grasps.append((lab.position[top[0]], lab.quaternion[top[0]],
                                     float(lab.width[top[0]]), i))
                 for j in top:
-                    r = scene_trial(cat, model, lab.position[j], lab.quaternion[j],
+                    r = scene_trial(model, lab.position[j], lab.quaternion[j],
                                     float(lab.width[j]))
                     a = grasp_trial(cat, cap.scene.names[i], cap.scene.poses[i],
                                     lab.position[j], lab.quaternion[j], float(lab.width[j]))

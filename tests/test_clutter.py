@@ -184,7 +184,7 @@ def test_a_scene_of_one_object_tries_grasps_as_the_lone_trial(catalogue):
     for depth in (0.01, 0.03, 0.05):
         pos = np.array([centre[0], centre[1], top - depth])
         alone = grasp_trial(catalogue, "can_04", scene.poses[0], pos, down, 0.10)
-        inside = scene_trial(catalogue, model, pos, down, 0.10)
+        inside = scene_trial(model, pos, down, 0.10)
         assert (inside.success, inside.infeasible) == (alone.success, alone.infeasible)
         assert inside.lift == pytest.approx(alone.lift, abs=1e-9)
         outcomes.append(alone.success)
@@ -201,12 +201,12 @@ def test_a_scene_trial_counts_only_the_target_and_refuses_a_start_inside_another
     can = model.vertices[model.owner == 0]
     pos = np.array([*can.mean(axis=0)[:2], can[:, 2].max() - 0.03])
     down = _top_down(can)
-    free = scene_trial(catalogue, model, pos, down, 0.10)
+    free = scene_trial(model, pos, down, 0.10)
     assert free.success and free.grasped == 0
-    assert scene_trial(catalogue, model, pos, down, 0.10, target=0).success
-    assert not scene_trial(catalogue, model, pos, down, 0.10, target=1).success
+    assert scene_trial(model, pos, down, 0.10, target=0).success
+    assert not scene_trial(model, pos, down, 0.10, target=1).success
     # The box lifted to where the gripper starts: the pre-grasp is inside it.
     above = scene.poses.copy()
     above[1, :3, 3] = [pos[0], pos[1], pos[2] + 0.20]
     blocked = SceneModel(catalogue, scene.names, above)
-    assert scene_trial(catalogue, blocked, pos, down, 0.10).infeasible == "start"
+    assert scene_trial(blocked, pos, down, 0.10).infeasible == "start"

@@ -22,6 +22,9 @@ from grasp_bench.data.schema import (
     PREDICTION_GROUPS,
     PREDICTIONS_FORMAT,
     PREDICTIONS_SCHEMA_VERSION,
+    SCENE_GROUPS,
+    SCENES_FORMAT,
+    SCENES_SCHEMA_VERSION,
     Field,
     check_arrays,
     check_attrs,
@@ -32,11 +35,12 @@ from grasp_bench.errors import GraspBenchError, SchemaError, SplitError
 Arrays = dict[str, dict[str, np.ndarray]]
 
 
-def content_hash(arrays: Arrays) -> str:
+def content_hash(arrays: Arrays, groups: dict[str, tuple[Field, ...]] | None = None) -> str:
     """sha256 over every field in schema order: its name, dtype, shape and C-order bytes.
-    Independent of HDF5 chunking, compression and of the order the file was written in."""
+    Independent of HDF5 chunking, compression and of the order the file was written in.
+    ``groups``: the layout (default the single-object dataset's)."""
     h = hashlib.sha256()
-    for g, fields in GROUPS.items():
+    for g, fields in (GROUPS if groups is None else groups).items():
         for f in fields:
             a = np.ascontiguousarray(arrays[g][f.name])
             h.update(f"{g}/{f.name}|{a.dtype.str}|{a.shape}|".encode())
@@ -52,6 +56,25 @@ def write(path: str | Path, arrays: Arrays, attrs: dict[str, Any],
     check_arrays(arrays)
     check_attrs(full)
     return _write(path, arrays, full, GROUPS, files)
+
+
+def write_scenes(path: str | Path, arrays: Arrays, attrs: dict[str, Any],
+                 files: Mapping[str, bytes] | None = None) -> Path:
+    """Write a clutter dataset file (schema.SCENE_GROUPS), as ``write``."""
+    full = {**attrs, "format": SCENES_FORMAT, "schema_version": SCENES_SCHEMA_VERSION,
+            "content_hash": content_hash(arrays, SCENE_GROUPS)}
+    check_arrays(arrays, SCENE_GROUPS)
+    check_attrs(full, fmt=SCENES_FORMAT)
+    return _write(path, arrays, full, SCENE_GROUPS, files)
+
+
+def read_scenes(path: str | Path, verify: bool = False) -> tuple[Arrays, dict[str, Any]]:
+    """A clutter dataset file, checked against its layout (and its content hash, with
+    ``verify``), as ``read``."""
+    arrays, attrs = _read(path, SCENE_GROUPS, predictions=False, fmt=SCENES_FORMAT)
+    if verify:
+        _check_hash(path, arrays, attrs, SCENE_GROUPS)
+    return arrays, attrs
 
 
 def write_predictions(path: str | Path, arrays: Arrays, attrs: dict[str, Any]) -> Path:
@@ -244,13 +267,18 @@ def read(path: str | Path, verify: bool = False) -> tuple[Arrays, dict[str, Any]
     takes: docs/measurements/2026-12-21-speed.md#reading-and-checking-a-file)."""
     arrays, attrs = _read(path, GROUPS, predictions=False)
     if verify:
-        found = content_hash(arrays)
-        if found != attrs["content_hash"]:
-            raise SchemaError(
-                f"{path}: its arrays do not match its content_hash (recorded "
-                f"{str(attrs['content_hash'])[:12]}, computed {found[:12]}): the file was "
-                "changed after it was written; download or generate it again")
+        _check_hash(path, arrays, attrs, GROUPS)
     return arrays, attrs
+
+
+def _check_hash(path: str | Path, arrays: Arrays, attrs: dict[str, Any],
+                groups: dict[str, tuple[Field, ...]]) -> None:
+    found = content_hash(arrays, groups)
+    if found != attrs["content_hash"]:
+        raise SchemaError(
+            f"{path}: its arrays do not match its content_hash (recorded "
+            f"{str(attrs['content_hash'])[:12]}, computed {found[:12]}): the file was "
+            "changed after it was written; download or generate it again")
 
 
 def _write_files(f: Any, files: Mapping[str, bytes]) -> None:
@@ -376,7 +404,7 @@ def _check_structure(f: Any, path: Path, groups: dict[str, tuple[Field, ...]]) -
     machine could hold."""
     import h5py
 
-    optional = {FILES_GROUP} if groups is GROUPS else set()
+    optional = {FILES_GROUP} if groups is GROUPS or groups is SCENE_GROUPS else set()
     unknown = sorted(set(f.keys()) - set(groups) - optional)
     if unknown:
         raise SchemaError(f"{path}: the file's root holds {unknown}, which the layout does not "
@@ -440,8 +468,8 @@ def _checked_dataset(grp: Any, fd: Field, where: str, g: str) -> Any:
     return ds
 
 
-def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: bool
-          ) -> tuple[Arrays, dict[str, Any]]:
+def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: bool,
+          fmt: str | None = None) -> tuple[Arrays, dict[str, Any]]:
     import h5py
 
     path = Path(path)
@@ -450,7 +478,7 @@ def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: b
     try:
         with h5py.File(path, "r") as f:
             attrs = {k: _plain(v) for k, v in f.attrs.items()}
-            check_attrs(attrs, predictions)
+            check_attrs(attrs, predictions, fmt)
             _check_structure(f, path, groups)
             arrays: Arrays = {g: {fd.name: f[g][fd.name][()] for fd in fields
                                   if fd.name in f[g]} for g, fields in groups.items()}

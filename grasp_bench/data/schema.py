@@ -105,6 +105,74 @@ GROUPS: dict[str, tuple[Field, ...]] = {
     ),
 }
 
+SCENES_FORMAT = "grasp_bench-scenes"
+#: The scenes layout's own version.
+SCENES_SCHEMA_VERSION = "1.0.0"
+#: Points a scene cloud holds (docs/stages/clutter.md#point-count).
+SCENE_POINTS = 2048
+
+#: A clutter dataset (docs/stages/clutter.md): the objects and meshes as above; a row per
+#: scene with its cloud, each point's instance and class; a row per object lying in a scene;
+#: a row per grasp, with the object it was annealed on.
+SCENE_GROUPS: dict[str, tuple[Field, ...]] = {
+    "objects": GROUPS["objects"],
+    "mesh_vertices": GROUPS["mesh_vertices"],
+    "mesh_faces": GROUPS["mesh_faces"],
+    "scenes": (
+        _f("kind", "S8", (), "pile or packed"),
+        _f("split", "S8", (), "train, test or novel"),
+        _f("scene_index", "int32", (), "the scene's number in its split and kind (its "
+                                       "identity with them)"),
+        _f("seed", "uint64", (), "the scene's seed key: seeds.seed_for(master, 'scene', "
+                                 "split, kind, index)"),
+        _f("points", "float32", (SCENE_POINTS, 3), "processed cloud, world frame, metres"),
+        _f("normals", "float32", (SCENE_POINTS, 3), "unit normals, turned towards the camera"),
+        _f("instance", "int16", (SCENE_POINTS,), "the object each point lies on: its place "
+           "among the scene's objects (scene_objects/ rows object_offset + instance); -1 a "
+           "table point the chain kept"),
+        _f("point_class", "int8", (SCENE_POINTS,), "class id of each point's object; -1 table"),
+        _f("camera_pose", "float64", (4, 4), "camera optical frame in the world"),
+        _f("n_raw_points", "int32", (), "valid depth pixels before preprocessing"),
+        _f("object_offset", "int64", (), "first row of the scene's objects in scene_objects/"),
+        _f("object_count", "int16", (), "objects lying in the scene"),
+        _f("removed", "S512", (), "JSON [[name, why], ...] of the objects drawn for the "
+           "scene and not in it: 'outside' (left the workspace) or 'no room' (packed)"),
+        _f("target_class", "int8", (), "a class present in the scene, named for the target "
+           "task (-1: none)"),
+        _f("grasp_offset", "int64", (), "first row of the scene's grasps in grasps/"),
+        _f("grasp_count", "int32", (), "number of its grasps (all annealed)"),
+    ),
+    "scene_objects": (
+        _f("scene_index", "int32", (), "row in scenes/"),
+        _f("object_id", "int32", (), "row in objects/"),
+        _f("class_id", "int8", (), "class id"),
+        _f("pose", "float64", (4, 4), "object frame in the world, settled"),
+        _f("n_points", "int32", (), "points of the scene cloud on this object"),
+    ),
+    "grasps": (
+        _f("scene_index", "int32", (), "row in scenes/"),
+        _f("instance", "int16", (), "the object annealed on: its place among the scene's "
+                                    "objects"),
+        _f("point_index", "int16", (), "the scene cloud point the grasp was annealed on"),
+        _f("position", "float32", (3,), "grasp frame origin (gap centre), world frame"),
+        _f("quaternion", "float32", (4,), "grasp rotation (w, x, y, z), w >= 0"),
+        _f("width", "float32", (), "opening, metres"),
+        _f("fitness", "float32", (), "weighted fitness in [0, 1] of its object's points; 0 "
+                                     "when colliding"),
+        _f("terms", "float32", (5,), "the five factors: centre, between, contact, normals, "
+                                     "width"),
+        _f("collision_free", "bool", (), "no collision with the table or any object"),
+        _f("kept", "bool", (), "a label: fitness at or above the threshold, or held in every "
+           "execution of its verification in the scene"),
+        _f("physics", "int8", (), "-1 not simulated, 0 failed, 1 its object lifted and held "
+           "in the scene trial at its pose (simulation/scene_trial.py)"),
+        _f("physics_robust", "float32", (), "-1 not simulated, else the fraction of robust_k "
+           "scene trials that held, at its pose and under seeded execution errors"),
+        _f("rank", "int16", (), "the grasp's place in its object's order, 0 its best label "
+                                "(data/assemble.py label_order)"),
+    ),
+}
+
 ROOT_ATTRS: dict[str, str] = {
     "format": f"always '{FORMAT}'",
     "schema_version": "version of this layout (semantic)",
@@ -250,8 +318,13 @@ def check_arrays(arrays: dict[str, dict[str, np.ndarray]],
             raise SchemaError(f"{g}/ has fields the schema does not know: {sorted(extra)}")
 
 
-def check_attrs(attrs: dict[str, Any], predictions: bool = False) -> None:
-    spec, fmt = (PREDICTION_ATTRS, PREDICTIONS_FORMAT) if predictions else (ROOT_ATTRS, FORMAT)
+def check_attrs(attrs: dict[str, Any], predictions: bool = False, fmt: str | None = None
+                ) -> None:
+    """Raise SchemaError unless ``attrs`` are a dataset's (format ``fmt``, default the
+    single-object one) or, with ``predictions``, a predictions file's root attributes."""
+    spec, default = ((PREDICTION_ATTRS, PREDICTIONS_FORMAT) if predictions
+                     else (ROOT_ATTRS, FORMAT))
+    fmt = fmt or default
     missing = [k for k in spec if k not in attrs]
     if missing:
         raise SchemaError(f"root attributes missing: {missing}")
@@ -262,7 +335,9 @@ def check_attrs(attrs: dict[str, Any], predictions: bool = False) -> None:
             raise SchemaError(f"root attribute {k} is {type(v).__name__}{shape}, not a single "
                               f"{'integer' if want is int else 'string'}")
     if attrs["format"] != fmt:
-        raise SchemaError(f"not a {fmt} file (format {attrs['format']!r})")
+        hint = {SCENES_FORMAT: "; a clutter dataset: read it with data/h5io.read_scenes",
+                FORMAT: "; a single-object dataset"}.get(str(attrs["format"]), "")
+        raise SchemaError(f"not a {fmt} file (format {attrs['format']!r}{hint})")
 
 
 def _field_table(group: str, fields: tuple[Field, ...]) -> list[str]:
@@ -289,6 +364,14 @@ def schema_markdown() -> str:
     for g, fields in GROUPS.items():
         lines += _field_table(g, fields)
     lines += ["", f"## `{FILES_GROUP}/`", "", FILES_DOC]
+    lines += ["", "# Clutter datasets", "",
+              f"Layout version {SCENES_SCHEMA_VERSION}, format `{SCENES_FORMAT}`: the same "
+              "root attributes, `objects/`, `mesh_vertices/`, `mesh_faces/` and "
+              f"`{FILES_GROUP}/` as above; a row per scene, per object lying in a scene and "
+              "per grasp (docs/stages/clutter.md)."]
+    for g, fields in SCENE_GROUPS.items():
+        if g not in GROUPS or fields is not GROUPS[g]:
+            lines += _field_table(g, fields)
     lines += ["", "# predictions.h5", "",
               f"Layout version {PREDICTIONS_SCHEMA_VERSION}. A model's answers for one split of "
               "one dataset version, checked against this layout and against the dataset (name, "

@@ -18,7 +18,7 @@ from grasp_bench.transforms import canonical, quat_multiply
 if TYPE_CHECKING:
     from grasp_bench.objects.catalogue import Catalogue
 
-__all__ = ["RobustConfig", "RobustTrial", "perturbed_poses", "robust_trial"]
+__all__ = ["RobustConfig", "RobustTrial", "execution_poses", "perturbed_poses", "robust_trial"]
 
 
 @dataclass(frozen=True)
@@ -82,6 +82,21 @@ def perturbed_poses(position: np.ndarray, quaternion: np.ndarray, rng: np.random
     return positions, quats
 
 
+def execution_poses(position: np.ndarray, quaternion: np.ndarray, width: float,
+                    rng: np.random.Generator, robust: RobustConfig | None, g: GripperConfig,
+                    cfg: GraspTrialConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The k poses a robust trial executes (perturbed_poses), each perturbed one below the
+    table raised straight up to the grasp's own lowest corner (see robust_trial)."""
+    positions, quats = perturbed_poses(position, quaternion, rng, robust)
+    open_w = opening_width(width, g, cfg)
+    floor_z = max(lowest_corner(positions[0], quats[0], float(width), open_w, g), 0.0)
+    for i in range(1, len(positions)):
+        low = lowest_corner(positions[i], quats[i], float(width), open_w, g)
+        if low < 0.0:
+            positions[i, 2] += floor_z - low
+    return positions, quats
+
+
 def robust_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
                  position: np.ndarray, quaternion: np.ndarray, width: float,
                  rng: np.random.Generator, *, robust: RobustConfig | None = None,
@@ -111,14 +126,7 @@ def robust_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
     """
     g = gripper if gripper is not None else GripperConfig()
     cfg = cfg if cfg is not None else GraspTrialConfig()
-    robust = robust if robust is not None else RobustConfig()
-    positions, quats = perturbed_poses(position, quaternion, rng, robust)
-    open_w = opening_width(width, g, cfg)
-    floor_z = max(lowest_corner(positions[0], quats[0], float(width), open_w, g), 0.0)
-    for i in range(1, len(positions)):
-        low = lowest_corner(positions[i], quats[i], float(width), open_w, g)
-        if low < 0.0:
-            positions[i, 2] += floor_z - low
+    positions, quats = execution_poses(position, quaternion, width, rng, robust, g, cfg)
     trials = tuple(grasp_trial(catalogue, name, object_pose, positions[i], quats[i], width,
                                gripper=g, cfg=cfg) for i in range(len(positions)))
     return RobustTrial(sum(t.success for t in trials) / len(trials), trials, positions, quats)

@@ -29,6 +29,7 @@ from grasp_bench.simulation.feasibility import (
 )
 from grasp_bench.simulation.gripper import GripperConfig
 from grasp_bench.simulation.rig import TrialRig
+from grasp_bench.simulation.robust import RobustConfig, execution_poses
 from grasp_bench.simulation.trial_config import GraspTrialConfig
 
 if TYPE_CHECKING:
@@ -94,13 +95,12 @@ class SceneModel:
         return replace(self.models[i], scene=self.collision)
 
 
-def scene_trial(catalogue: Catalogue, scene: SceneModel, position: np.ndarray,
+def scene_trial(scene: SceneModel, position: np.ndarray,
                 quaternion: np.ndarray, width: float, *, target: int | None = None,
                 gripper: GripperConfig | None = None, cfg: GraspTrialConfig | None = None
                 ) -> SceneTrial:
     """Execute one grasp (``position`` (3,) m world, ``quaternion`` (4,) w first, ``width``
     m) in ``scene``. With ``target`` (an object index), only lifting that object counts."""
-    del catalogue  # the scene holds what the trial needs; kept for a uniform signature
     g = gripper if gripper is not None else GripperConfig()
     cfg = cfg if cfg is not None else GraspTrialConfig()
     pos = np.asarray(position, dtype=np.float64)
@@ -135,3 +135,19 @@ def scene_trial(catalogue: Catalogue, scene: SceneModel, position: np.ndarray,
     if target is not None and grasped != target:
         held = False
     return SceneTrial(held, grasped, float(lift), int(moved))
+
+
+def robust_scene_trial(scene: SceneModel, position: np.ndarray, quaternion: np.ndarray,
+                       width: float, rng: np.random.Generator, *,
+                       robust: RobustConfig | None = None, target: int | None = None,
+                       gripper: GripperConfig | None = None, cfg: GraspTrialConfig | None = None
+                       ) -> tuple[float, tuple[SceneTrial, ...]]:
+    """A grasp executed ``robust.k`` times in ``scene``, at its pose and under the seeded
+    execution errors of robust_trial (the same poses for the same Generator); returns the
+    fraction held and each execution's outcome (row 0 at the grasp's own pose)."""
+    g = gripper if gripper is not None else GripperConfig()
+    cfg = cfg if cfg is not None else GraspTrialConfig()
+    positions, quats = execution_poses(position, quaternion, width, rng, robust, g, cfg)
+    trials = tuple(scene_trial(scene, positions[i], quats[i], width, target=target,
+                               gripper=g, cfg=cfg) for i in range(len(positions)))
+    return sum(t.success for t in trials) / len(trials), trials
