@@ -27,21 +27,7 @@ def assemble(catalogue: Catalogue, work: Path, by_class: dict[str, list[str]],
     names = [n for c in CLASSES for n in by_class.get(c, [])]
     obj_id = {n: k for k, n in enumerate(names)}
     cols = empty_columns()
-    o = cols["objects"]
-    v_off = f_off = 0
-    for n in names:
-        e = catalogue.entry(n)
-        mesh = catalogue.mesh(n)
-        v, f = np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.int32)
-        for k, val in (("name", n), ("class_id", class_id(e.class_name)),
-                       ("source", e.template or "imported"), ("set", e.set),
-                       ("mesh_sha256", e.sha256), ("mass", e.mass), ("friction", e.friction),
-                       ("vertex_offset", v_off), ("vertex_count", len(v)),
-                       ("face_offset", f_off), ("face_count", len(f))):
-            o[k].append(val)
-        cols["mesh_vertices"]["position"].extend(v)
-        cols["mesh_faces"]["vertices"].extend(f)
-        v_off, f_off = v_off + len(v), f_off + len(f)
+    add_objects(cols, catalogue, names)
     keys = sorted(chosen, key=lambda k: (class_id(chosen[k]["class"]), obj_id[k[0]], k[1]))
     cl, gr = cols["clouds"], cols["grasps"]
     for row, (n, i) in enumerate(keys):
@@ -76,11 +62,32 @@ def assemble(catalogue: Catalogue, work: Path, by_class: dict[str, list[str]],
 Columns = dict[str, dict[str, list[Any]]]
 
 
-def empty_columns() -> Columns:
-    """One empty list per field of every group of the layout."""
+def add_objects(cols: Columns, catalogue: Catalogue, names: list[str]) -> None:
+    """The rows of ``names`` (in that order) in objects/, with their true meshes."""
+    o = cols["objects"]
+    v_off = f_off = 0
+    for n in names:
+        e = catalogue.entry(n)
+        mesh = catalogue.mesh(n)
+        v, f = np.asarray(mesh.vertices, np.float32), np.asarray(mesh.faces, np.int32)
+        for k, val in (("name", n), ("class_id", class_id(e.class_name)),
+                       ("source", e.template or "imported"), ("set", e.set),
+                       ("mesh_sha256", e.sha256), ("mass", e.mass), ("friction", e.friction),
+                       ("vertex_offset", v_off), ("vertex_count", len(v)),
+                       ("face_offset", f_off), ("face_count", len(f))):
+            o[k].append(val)
+        cols["mesh_vertices"]["position"].extend(v)
+        cols["mesh_faces"]["vertices"].extend(f)
+        v_off, f_off = v_off + len(v), f_off + len(f)
+
+
+def empty_columns(groups: dict[str, tuple[Any, ...]] | None = None) -> Columns:
+    """One empty list per field of every group of the layout (default the single-object
+    dataset's)."""
     from grasp_bench.data.schema import GROUPS
 
-    return {g: {f.name: [] for f in fs} for g, fs in GROUPS.items()}
+    return {g: {f.name: [] for f in fs} for g, fs in (GROUPS if groups is None
+                                                      else groups).items()}
 
 
 def add_grasps(grasps: dict[str, list[Any]], row: int, lab: dict[str, np.ndarray],
@@ -153,12 +160,14 @@ def approach_offsets(points: np.ndarray, index: np.ndarray, position: np.ndarray
     return np.einsum("ij,ij->i", pts - pos, x).astype(np.float32)
 
 
-def to_arrays(cols: Columns) -> dict[str, dict[str, np.ndarray]]:
-    """The columns as the layout's arrays (dtype and shape of each field)."""
+def to_arrays(cols: Columns, groups: dict[str, tuple[Any, ...]] | None = None
+              ) -> dict[str, dict[str, np.ndarray]]:
+    """The columns as the layout's arrays (dtype and shape of each field; ``groups`` the
+    layout, default the single-object dataset's)."""
     from grasp_bench.data.schema import GROUPS
 
     return {g: {f.name: np.asarray(cols[g][f.name], dtype=f.dtype).reshape(-1, *f.shape)
-                for f in fs} for g, fs in GROUPS.items()}
+                for f in fs} for g, fs in (GROUPS if groups is None else groups).items()}
 
 
 def dataset_attrs(name: str, version: str, config_json: str, master_seed: int,
