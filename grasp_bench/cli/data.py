@@ -20,8 +20,8 @@ from grasp_bench.cli.options import (
 
 
 @main.command("generate")
-@preset_option("Dataset preset name (tiny, small, thesis, novel) or a TOML file.",
-               default="tiny")
+@preset_option("Dataset preset name (tiny, small, thesis, novel; clutter-tiny, clutter-small, "
+               "clutter for scenes) or a TOML file.", default="tiny")
 @out_dir("Folder for NAME-vVERSION.h5 (and its .work/ folder).", default=Path("datasets"))
 @catalogue_option
 @workers_option("Local worker processes (the file is the same for any number).")
@@ -39,9 +39,13 @@ def generate_cmd(preset: str, out_dir: Path, catalogue_dir: Path | None, workers
     from grasp_bench.data.real import generate_real
     from grasp_bench.data.recipe import load_generate_config
     from grasp_bench.data.runner import Runner
+    from grasp_bench.data.scene_recipe import is_scene_recipe
     from grasp_bench.objects.catalogue import Catalogue
 
     runner = Runner(workers, scheduler)
+    if real is None and is_scene_recipe(preset):
+        _generate_scenes(preset, out_dir, catalogue_dir, runner, as_json)
+        return
     if real is not None:
         path, summary = generate_real(real, out_dir, runner=runner)
     else:
@@ -70,6 +74,29 @@ def generate_cmd(preset: str, out_dir: Path, catalogue_dir: Path | None, workers
         click.echo(f"  {summary['published_line']}")
 
 
+def _generate_scenes(preset: str, out_dir: Path, catalogue_dir: Path | None, runner: object,
+                     as_json: bool) -> None:
+    from grasp_bench.data.scene_recipe import load_scene_generate_config
+    from grasp_bench.data.scenes import generate_scenes
+    from grasp_bench.objects.catalogue import Catalogue
+
+    path, summary = generate_scenes(Catalogue.load(catalogue_dir),
+                                    load_scene_generate_config(preset), out_dir,
+                                    runner=runner)  # type: ignore[arg-type]
+    if as_json:
+        echo_json(summary)
+        return
+    scenes = ", ".join(f"{n} {k}" for k, n in summary["scenes"].items())
+    click.echo(f"wrote {path}: scenes {scenes}; {summary['objects_placed']} objects "
+               f"({summary['objects_removed']} drawn and removed), {summary['grasps']} grasps "
+               f"({summary['kept_grasps']} kept); best verified grasp held every time for "
+               f"{summary['objects_best_held']} of {summary['objects_verified']} objects; "
+               f"{summary['wall_s']} s")
+    if summary["discarded"]:
+        click.echo(f"  {len(summary['discarded'])} scenes left out (their capture was "
+                   "discarded; see --json)")
+
+
 def _published(path: Path, summary: dict) -> None:
     """Record in ``summary`` whether ``path`` is the published version of its name, bit for
     bit (``published``: True, False, or None where the registry records no content hash)."""
@@ -89,8 +116,24 @@ def _published(path: Path, summary: dict) -> None:
 @json_option
 def info_cmd(file: Path, as_json: bool) -> None:
     """Provenance, counts and statistics of a dataset file."""
+    from grasp_bench.data.h5io import read_attrs
+    from grasp_bench.data.schema import SCENES_FORMAT
     from grasp_bench.data.summary import info
 
+    if read_attrs(file).get("format") == SCENES_FORMAT:
+        from grasp_bench.data.scenes import scene_info
+
+        data = scene_info(file)
+        if as_json:
+            echo_json(data)
+            return
+        p = data["provenance"]
+        click.echo(f"{p['dataset_name']} v{p['dataset_version']} (clutter, schema "
+                   f"{p['schema_version']}), content {p['content_hash']}")
+        for key, row in data["splits"].items():
+            click.echo(f"  {key}: {row['scenes']} scenes, {row['objects']} objects, "
+                       f"{row['grasps']} grasps ({row['kept']} kept)")
+        return
     data = info(file)
     if as_json:
         echo_json(data)
@@ -117,15 +160,24 @@ def verify_cmd(file: Path, samples: int, seed: int, catalogue_dir: Path | None) 
     """Regenerate random samples of a dataset from its recorded recipe and compare bytes."""
     from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.h5io import read_attrs
+    from grasp_bench.data.schema import SCENES_FORMAT
     from grasp_bench.data.verify import verify
 
-    r = verify(catalogue_of(read_attrs(file), catalogue_dir, file), file, samples, seed)
+    attrs = read_attrs(file)
+    what = "clouds"
+    if attrs.get("format") == SCENES_FORMAT:
+        from grasp_bench.data.scenes import verify_scenes
+
+        r, what = verify_scenes(catalogue_of(attrs, catalogue_dir, file), file, samples,
+                                seed), "scenes"
+    else:
+        r = verify(catalogue_of(attrs, catalogue_dir, file), file, samples, seed)
     if not r["mismatches"]:
-        click.echo(f"{file}: all {r['samples']} sampled clouds regenerate identically")
+        click.echo(f"{file}: all {r['samples']} sampled {what} regenerate identically")
         return
     for sample, fields in r["mismatches"].items():
         click.echo(f"mismatch {sample}: {', '.join(fields)}")
-    click.echo(f"{file}: {len(r['mismatches'])} of {r['samples']} sampled clouds differ")
+    click.echo(f"{file}: {len(r['mismatches'])} of {r['samples']} sampled {what} differ")
     sys.exit(1)
 
 

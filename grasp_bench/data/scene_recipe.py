@@ -87,6 +87,24 @@ class SceneGenerateConfig:
                 for i in range(getattr(self, f"{split}_{kind}"))]
 
 
+_SCENE_KEYS = {f"{s}_{k}" for s in ("train", "test", "novel") for k in ("pile", "packed")}
+
+
+def is_scene_recipe(name_or_path: str | Path) -> bool:
+    """Whether a --preset names a clutter recipe: a shipped ``clutter-NAME``, or a TOML file
+    that sets a scene count."""
+    text = str(name_or_path)
+    if not (text.endswith(".toml") or "/" in text or "\\" in text):
+        return text.startswith("clutter-")
+    from grasp_bench.config import load_toml
+    from grasp_bench.errors import GraspBenchError
+
+    try:
+        return bool(_SCENE_KEYS & set(load_toml(text)))
+    except GraspBenchError:  # unreadable: the single-object loader says why
+        return False
+
+
 def load_scene_generate_config(name_or_path: str | Path) -> SceneGenerateConfig:
     """A shipped clutter preset (``presets/clutter-NAME.toml``, NAME without the
     ``clutter-``) or a TOML file."""

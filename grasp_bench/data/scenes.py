@@ -191,3 +191,67 @@ def _add_scene_grasps(gr: dict[str, list[Any]], row: int, job: dict[str, np.ndar
         summary["grasps"] += len(rows)
         summary["kept_grasps"] += int(kept.sum())
     return n
+
+
+def scene_info(path: str | Path) -> dict[str, Any]:
+    """Provenance and counts of a clutter dataset file, by split and layout."""
+    from grasp_bench.data.h5io import config_of, read_scenes
+
+    arrays, attrs = read_scenes(path, verify=True)
+    prov = {k: attrs[k] for k in ("dataset_name", "dataset_version", "schema_version",
+                                  "grasp_bench_version", "git_revision", "master_seed",
+                                  "config_hash", "content_hash", "collision_mesh")}
+    sc, gr = arrays["scenes"], arrays["grasps"]
+    splits: dict[str, dict[str, int]] = {}
+    for row in range(len(sc["kind"])):
+        key = f"{sc['split'][row].decode()}/{sc['kind'][row].decode()}"
+        s = splits.setdefault(key, {"scenes": 0, "objects": 0, "grasps": 0, "kept": 0})
+        s["scenes"] += 1
+        s["objects"] += int(sc["object_count"][row])
+        rows = gr["scene_index"] == row
+        s["grasps"] += int(rows.sum())
+        s["kept"] += int(gr["kept"][rows].sum())
+    return {"file": str(path), "provenance": prov, "generate": config_of(attrs)["generate"],
+            "splits": splits}
+
+
+def verify_scenes(catalogue: Catalogue, path: str | Path, samples: int, seed: int = 0
+                  ) -> dict[str, Any]:
+    """Regenerate ``samples`` random scenes of a clutter file from its recorded recipe (the
+    whole job: layout, capture, labels, physics) and compare them field by field; returns
+    the mismatches by scene."""
+    from grasp_bench.data.h5io import read_scenes
+    from grasp_bench.data.scene_jobs import make_scene
+    from grasp_bench.data.scene_recipe import scene_resolved_from_json
+    from grasp_bench.logs import progress
+
+    arrays, attrs = read_scenes(path, verify=True)
+    sc, so, gr = arrays["scenes"], arrays["scene_objects"], arrays["grasps"]
+    res = scene_resolved_from_json(attrs["config_json"])
+    rng = np.random.default_rng(seed)
+    rows = np.sort(rng.choice(len(sc["kind"]), min(samples, len(sc["kind"])), replace=False))
+    mismatches: dict[str, list[str]] = {}
+    for r in progress(rows, desc="verify"):
+        split, kind, index = sc["split"][r].decode(), sc["kind"][r].decode(), int(
+            sc["scene_index"][r])
+        job = make_scene(catalogue, res, split, kind, index)
+        bad = [f for f, k in (("points", "points"), ("normals", "normals"),
+                              ("instance", "instance"), ("camera_pose", "camera_pose"))
+               if np.asarray(job[k], sc[f].dtype).tobytes() != sc[f][r].tobytes()]
+        o0, no = int(sc["object_offset"][r]), int(sc["object_count"][r])
+        if np.asarray(job["poses"], np.float64).tobytes() != so["pose"][o0:o0 + no].tobytes():
+            bad.append("poses")
+        g0, ng = int(sc["grasp_offset"][r]), int(sc["grasp_count"][r])
+        if len(job["fitness"]) != ng:
+            bad.append("grasp count")
+        else:
+            order = np.argsort(job["grasp_instance"], kind="stable")
+            for f, k in (("position", "position"), ("quaternion", "quaternion"),
+                         ("width", "width"), ("fitness", "fitness"),
+                         ("physics_robust", "robust")):
+                want = gr[f][g0:g0 + ng]
+                if np.asarray(job[k], want.dtype)[order].tobytes() != want.tobytes():
+                    bad.append(f"grasps/{f}")
+        if bad:
+            mismatches[f"{split}/{kind}/{index}"] = bad
+    return {"samples": len(rows), "mismatches": mismatches}
