@@ -21,6 +21,7 @@ from grasp_bench.classes import CLASSES
 from grasp_bench.config import load_toml
 from grasp_bench.data.dataset import SPLITS, GraspDataset
 from grasp_bench.data.h5io import PredictionsBuilder, read_predictions
+from grasp_bench.data.scene_dataset import SceneDataset
 from grasp_bench.data.schema import PREDICTION_GROUPS, PREDICTION_OPTIONAL
 from grasp_bench.errors import (
     ConfigError,
@@ -45,6 +46,8 @@ from grasp_bench.transforms import canonical, matrix_to_quat, quat_to_matrix
 __all__ = [  # noqa: RUF022 (grouped by what a model does, not sorted)
     # The dataset: its reader (numpy or torch items, world-frame clouds), splits, classes.
     "CLASSES", "SPLITS", "GraspDataset",
+    # Clutter scenes: each point's instance and class beside the grasp targets.
+    "SceneDataset",
     # Answering a split: the builder that writes predictions.h5, its layout (docs/SCHEMA.md).
     "PREDICTION_GROUPS", "PREDICTION_OPTIONAL", "PredictionsBuilder", "read_predictions",
     # Scoring: the evaluator, its physics settings and output, the reference predictions.

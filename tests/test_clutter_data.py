@@ -136,3 +136,30 @@ def test_an_unknown_clutter_preset_lists_the_shipped_ones(tmp_path):
     r = CliRunner().invoke(main, ["generate", "--preset", "clutter-huge", "--out-dir",
                                   str(tmp_path)])
     assert r.exit_code == 2 and "valid presets are:" in r.output and "tiny" in r.output
+
+
+def test_scene_dataset_items_carry_instances_and_grasp_targets(clutter_tiny):
+    from grasp_bench.api import SceneDataset
+
+    train = SceneDataset(clutter_tiny[0], "train", as_torch=False)
+    test = SceneDataset(clutter_tiny[0], "test", kind="pile", as_torch=False)
+    assert len(train) == 4 and len(test) == 1
+    arrays, _ = read_scenes(clutter_tiny[0])
+    gr = arrays["grasps"]
+    for ds in (train, test):
+        for i in range(len(ds)):
+            item = ds[i]
+            assert item["points"].shape == (2048, 3) and np.abs(item["points"]).max() <= 1.0
+            assert item["instance"].shape == (2048,) and item["target_class"] >= 0
+            r = int(item["index"])
+            rows = np.flatnonzero(gr["scene_index"] == r)
+            assert item["annealed"].sum() == len(np.unique(gr["point_index"][rows]))
+            kept = rows[gr["kept"][rows]]
+            assert set(np.flatnonzero(item["labelled"])) == set(gr["point_index"][kept])
+            world = ds.world_cloud(i)
+            back = item["points"].astype(np.float64) * world["scale"] + world["centre"]
+            assert np.allclose(back, world["points"], atol=1e-5)
+    torch_item = SceneDataset(clutter_tiny[0], "test")[0]
+    assert tuple(torch_item["points"].shape) == (2048, 3)
+    with pytest.raises(Exception, match="unknown scene kind"):
+        SceneDataset(clutter_tiny[0], "test", kind="heap")

@@ -99,40 +99,57 @@ class GraspDataset:
         centre = f["clouds/centre"][r].astype(np.float64)
         scale = float(f["clouds/scale"][r])
         x = (pts - centre) / scale
-        quat = np.zeros((len(x), 4), np.float32)
-        quat[:, 0] = 1.0
-        width = np.zeros(len(x), np.float32)
-        offset = np.zeros(len(x), np.float32)
-        fitness = np.zeros(len(x), np.float32)
-        labelled = np.zeros(len(x), bool)
-        annealed = np.zeros(len(x), bool)
         n = int(f["clouds/grasp_count"][r])
-        if n:
-            s = int(f["clouds/grasp_offset"][r])
-            g = {k: f[f"grasps/{k}"][s:s + n] for k in ("point_index", "quaternion", "width",
-                                                        "approach_offset", "fitness",
-                                                        "kept", "rank")}
-            # The best (rank 0: physics' pick, data/assemble.label_order) last: it wins.
-            order = np.argsort(-g["rank"].astype(np.int64), kind="stable")
-            for k in order:
-                p = int(g["point_index"][k])
-                fitness[p], annealed[p] = g["fitness"][k], True
-                if g["kept"][k]:
-                    quat[p], width[p], labelled[p] = g["quaternion"][k], g["width"][k], True
-                    offset[p] = g["approach_offset"][k]
+        s = int(f["clouds/grasp_offset"][r])
+        targets = point_targets(len(x), {k: f[f"grasps/{k}"][s:s + n] for k in TARGET_FIELDS})
         if self.augment:
-            a = self.rng.uniform(0, 2 * np.pi)
-            c, s_ = np.cos(a), np.sin(a)
-            rot = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
-            x = x @ rot.T + np.clip(self.rng.normal(0, 0.005, x.shape), -0.005, 0.005)
-            # Rotate the grasp frames with the cloud: q' = q_z(a) * q.
-            qz = np.array([np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)])
-            quat = canonical(quat_multiply(qz, quat)).astype(np.float32)
+            x, targets["quaternion"] = augmented(x, targets["quaternion"], self.rng)
         item = {"points": x.astype(np.float32), "class_id": np.int64(f["clouds/class_id"][r]),
-                "quaternion": quat, "width": width, "offset": offset, "fitness": fitness,
-                "labelled": labelled, "annealed": annealed, "index": np.int64(r)}
-        if self.as_torch:
-            import torch
+                **targets, "index": np.int64(r)}
+        return as_tensors(item) if self.as_torch else item
 
-            return {k: torch.as_tensor(v) for k, v in item.items()}
-        return item
+
+#: The grasp fields the per-point targets come from.
+TARGET_FIELDS = ("point_index", "quaternion", "width", "approach_offset", "fitness", "kept",
+                 "rank")
+
+
+def point_targets(n_points: int, g: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The per-point grasp targets of one cloud from its grasps (TARGET_FIELDS): for every
+    point a grasp was annealed on, its fitness, and where that grasp was kept, its
+    quaternion, width and approach offset; the best (rank 0: physics' pick,
+    data/assemble.label_order) wins where several share a point."""
+    quat = np.zeros((n_points, 4), np.float32)
+    quat[:, 0] = 1.0
+    width = np.zeros(n_points, np.float32)
+    offset = np.zeros(n_points, np.float32)
+    fitness = np.zeros(n_points, np.float32)
+    labelled = np.zeros(n_points, bool)
+    annealed = np.zeros(n_points, bool)
+    for k in np.argsort(-np.asarray(g["rank"], np.int64), kind="stable"):  # the best last
+        p = int(g["point_index"][k])
+        fitness[p], annealed[p] = g["fitness"][k], True
+        if g["kept"][k]:
+            quat[p], width[p], labelled[p] = g["quaternion"][k], g["width"][k], True
+            offset[p] = g["approach_offset"][k]
+    return {"quaternion": quat, "width": width, "offset": offset, "fitness": fitness,
+            "labelled": labelled, "annealed": annealed}
+
+
+def augmented(x: np.ndarray, quat: np.ndarray, rng: np.random.Generator
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The thesis' augmentation of a normalised cloud and its grasp rotations: a random turn
+    about the vertical and jitter of sigma 0.005 clipped to +-0.005."""
+    a = rng.uniform(0, 2 * np.pi)
+    c, s_ = np.cos(a), np.sin(a)
+    rot = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    x = x @ rot.T + np.clip(rng.normal(0, 0.005, x.shape), -0.005, 0.005)
+    # Rotate the grasp frames with the cloud: q' = q_z(a) * q.
+    qz = np.array([np.cos(a / 2), 0.0, 0.0, np.sin(a / 2)])
+    return x, canonical(quat_multiply(qz, quat)).astype(np.float32)
+
+
+def as_tensors(item: dict[str, Any]) -> dict[str, Any]:
+    import torch
+
+    return {k: torch.as_tensor(v) for k, v in item.items()}

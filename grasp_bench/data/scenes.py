@@ -18,6 +18,7 @@ import numpy as np
 
 from grasp_bench.data.assemble import (
     add_objects,
+    approach_offsets,
     dataset_attrs,
     empty_columns,
     label_order,
@@ -173,6 +174,8 @@ def _add_scene_grasps(gr: dict[str, list[Any]], row: int, job: dict[str, np.ndar
         order = label_order(job["fitness"][rows], robust, kept)
         rank = np.empty(len(rows), np.int64)
         rank[order] = np.arange(len(rows))
+        offsets = approach_offsets(job["points"], job["index"][rows], job["position"][rows],
+                                   job["quaternion"][rows])
         if (robust >= 0).any():
             summary["objects_verified"] += 1
             summary["objects_best_held"] += int(robust.max() >= 1.0)
@@ -180,6 +183,7 @@ def _add_scene_grasps(gr: dict[str, list[Any]], row: int, job: dict[str, np.ndar
             for field, v in (("scene_index", row), ("instance", i),
                              ("point_index", job["index"][r]),
                              ("position", job["position"][r]),
+                             ("approach_offset", offsets[k]),
                              ("quaternion", job["quaternion"][r]),
                              ("width", job["width"][r]), ("fitness", job["fitness"][r]),
                              ("terms", job["factors"][r]),

@@ -155,6 +155,8 @@ SCENE_GROUPS: dict[str, tuple[Field, ...]] = {
                                     "objects"),
         _f("point_index", "int16", (), "the scene cloud point the grasp was annealed on"),
         _f("position", "float32", (3,), "grasp frame origin (gap centre), world frame"),
+        _f("approach_offset", "float32", (), "how far (m) position is drawn back from the "
+           "point along the approach (as grasps/approach_offset of single-object files)"),
         _f("quaternion", "float32", (4,), "grasp rotation (w, x, y, z), w >= 0"),
         _f("width", "float32", (), "opening, metres"),
         _f("fitness", "float32", (), "weighted fitness in [0, 1] of its object's points; 0 "
