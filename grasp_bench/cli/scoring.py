@@ -56,6 +56,14 @@ def score_cmd(predictions: Path, dataset: Path, split: str, physics: bool, robus
     from grasp_bench.scoring.evaluate import Evaluator, ScoreConfig, score_json, score_table
     from grasp_bench.scoring.plots import score_plots
 
+    if _is_scene_predictions(predictions):
+        cfg = ScoreConfig(physics=True, robust_k=robust_k, position_error=position_error,
+                          rotation_error_deg=rotation_error)
+        r = _score_scenes(dataset, predictions, catalogue_dir, cfg, workers)
+        click.echo(score_json(r) if as_json else _scene_table(r))
+        if out is not None:
+            write_atomic(out, score_json(r))
+        return
     ev = Evaluator(dataset, split)
     cat = catalogue_of(ev.attrs, catalogue_dir, dataset) if physics else None
     cfg = ScoreConfig(physics=physics, robust_k=robust_k, position_error=position_error,
@@ -79,12 +87,52 @@ def score_cmd(predictions: Path, dataset: Path, split: str, physics: bool, robus
 @split_option("The dataset split to answer.")
 @out_file("The predictions file to write.", required=True)
 @seed_option("Seed of the random reference.")
-def reference_cmd(name: str, dataset: Path, split: str, out: Path, seed: int) -> None:
+@click.option("--task", type=click.Choice(["any", "target"]), default="any",
+              show_default=True, help="Clutter files only: lift any object, or one of the "
+                                      "scene's target class.")
+def reference_cmd(name: str, dataset: Path, split: str, out: Path, seed: int,
+                  task: str) -> None:
     """Write a reference's predictions (oracle: the labels; heuristic: a top-down rule;
     random; constant), to be scored and entered like any model's."""
+    from grasp_bench.data.h5io import read_attrs
+    from grasp_bench.data.schema import SCENES_FORMAT
     from grasp_bench.scoring.references import reference_predictions
 
-    click.echo(f"wrote {reference_predictions(name, dataset, split, out, seed=seed)}")
+    if read_attrs(dataset).get("format") == SCENES_FORMAT:
+        from grasp_bench.scoring.scene_references import scene_reference_predictions
+
+        path = scene_reference_predictions(name, dataset, split, out, task=task, seed=seed)
+    else:
+        path = reference_predictions(name, dataset, split, out, seed=seed)
+    click.echo(f"wrote {path}")
+
+
+def _is_scene_predictions(path: Path) -> bool:
+    from grasp_bench.data.h5io import read_attrs
+    from grasp_bench.data.schema import SCENE_PREDICTIONS_FORMAT
+
+    return bool(read_attrs(path).get("format") == SCENE_PREDICTIONS_FORMAT)
+
+
+def _score_scenes(dataset: Path, predictions: Path, catalogue_dir: Path | None, cfg: Any,
+                  workers: int) -> dict[str, Any]:
+    from grasp_bench.data.carried import catalogue_of
+    from grasp_bench.data.h5io import read_attrs
+    from grasp_bench.data.runner import Runner
+    from grasp_bench.scoring.scene_scoring import score_scenes
+
+    cat = catalogue_of(read_attrs(dataset), catalogue_dir, dataset)
+    runner = Runner(workers)
+    try:
+        return score_scenes(dataset, predictions, cat, cfg, runner)
+    finally:
+        runner.close()
+
+
+def _scene_table(r: dict[str, Any]) -> str:
+    from grasp_bench.scoring.scene_scoring import scene_score_table
+
+    return scene_score_table(r)
 
 
 @main.command("compare")
@@ -102,6 +150,7 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
     """Compare two models on the same clouds: A and B are predictions files (scored here) or
     score JSON files (`score --out FILE`)."""
     from grasp_bench.data.carried import catalogue_of
+    from grasp_bench.data.h5io import read_attrs
     from grasp_bench.data.runner import Runner
     from grasp_bench.files import write_atomic
     from grasp_bench.scoring.compare import compare, compare_table
@@ -120,6 +169,13 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
             if dataset is None:
                 raise GraspBenchError(f"{path} is a predictions file: pass --dataset to score "
                                       "it (or give its score JSON)")
+            if _is_scene_predictions(path):
+                from grasp_bench.scoring.scene_scoring import score_scenes
+                from grasp_bench.scoring.trials import ScoreConfig
+
+                cat = catalogue_of(read_attrs(dataset), catalogue_dir, dataset)
+                scores.append(score_scenes(dataset, path, cat, ScoreConfig(), runner))
+                continue
             ev = Evaluator(dataset, split)
             scores.append(ev.score(path, catalogue=catalogue_of(ev.attrs, catalogue_dir, dataset),
                                    runner=runner))

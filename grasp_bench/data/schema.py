@@ -251,6 +251,27 @@ PREDICTION_GROUPS: dict[str, tuple[Field, ...]] = {
     ),
 }
 
+SCENE_PREDICTIONS_FORMAT = "grasp_bench-scene-predictions"
+SCENE_PREDICTIONS_SCHEMA_VERSION = "1.0.0"
+#: The tasks a clutter predictions file answers: grasp any object, or an object of the
+#: scene's target class (scenes/target_class, given to the model).
+SCENE_TASKS = ("any", "target")
+
+#: scene-predictions.h5: a model's ranked grasps for every scene of one split of a clutter file.
+SCENE_PREDICTION_GROUPS: dict[str, tuple[Field, ...]] = {
+    "scenes": (
+        _f("scene_index", "int32", (), "row in the dataset's scenes/"),
+    ),
+    "grasps": (
+        _f("scene_index", "int32", (), "row in the dataset's scenes/"),
+        _f("rank", "int16", (), "0 for the model's best grasp of that scene, then 1, 2, ..."),
+        _f("position", "float32", (3,), "grasp frame origin, world frame, metres"),
+        _f("quaternion", "float32", (4,), "grasp rotation (w, x, y, z), world frame"),
+        _f("width", "float32", (), "opening, metres"),
+        _f("score", "float32", (), "the model's score of the grasp"),
+    ),
+}
+
 PREDICTION_ATTRS: dict[str, str] = {
     "format": f"always '{PREDICTIONS_FORMAT}'",
     "schema_version": "version of this layout",
@@ -323,9 +344,12 @@ def check_arrays(arrays: dict[str, dict[str, np.ndarray]],
 def check_attrs(attrs: dict[str, Any], predictions: bool = False, fmt: str | None = None
                 ) -> None:
     """Raise SchemaError unless ``attrs`` are a dataset's (format ``fmt``, default the
-    single-object one) or, with ``predictions``, a predictions file's root attributes."""
+    single-object one) or, with ``predictions``, a predictions file's root attributes (a
+    clutter predictions file's with ``fmt`` SCENE_PREDICTIONS_FORMAT)."""
     spec, default = ((PREDICTION_ATTRS, PREDICTIONS_FORMAT) if predictions
                      else (ROOT_ATTRS, FORMAT))
+    if fmt == SCENE_PREDICTIONS_FORMAT:
+        spec = {**PREDICTION_ATTRS, "task": "the task answered: any or target"}
     fmt = fmt or default
     missing = [k for k in spec if k not in attrs]
     if missing:
@@ -374,6 +398,14 @@ def schema_markdown() -> str:
     for g, fields in SCENE_GROUPS.items():
         if g not in GROUPS or fields is not GROUPS[g]:
             lines += _field_table(g, fields)
+    lines += ["", "## scene-predictions.h5", "",
+              f"Layout version {SCENE_PREDICTIONS_SCHEMA_VERSION}, format "
+              f"`{SCENE_PREDICTIONS_FORMAT}`: a model's ranked grasps for every scene of a "
+              "split, written with `grasp_bench.api.ScenePredictionsBuilder`. Root attributes "
+              "as predictions.h5's, and `task`: `any` (lift any object) or `target` (lift an "
+              "object of the scene's `target_class`)."]
+    for g, fields in SCENE_PREDICTION_GROUPS.items():
+        lines += _field_table(g, fields)
     lines += ["", "# predictions.h5", "",
               f"Layout version {PREDICTIONS_SCHEMA_VERSION}. A model's answers for one split of "
               "one dataset version, checked against this layout and against the dataset (name, "
