@@ -95,7 +95,7 @@ def is_scene_recipe(name_or_path: str | Path) -> bool:
     that sets a scene count."""
     text = str(name_or_path)
     if not (text.endswith(".toml") or "/" in text or "\\" in text):
-        return text.startswith("clutter-")
+        return text == "clutter" or text.startswith("clutter-")
     from grasp_bench.config import load_toml
     from grasp_bench.errors import GraspBenchError
 
@@ -106,12 +106,20 @@ def is_scene_recipe(name_or_path: str | Path) -> bool:
 
 
 def load_scene_generate_config(name_or_path: str | Path) -> SceneGenerateConfig:
-    """A shipped clutter preset (``presets/clutter-NAME.toml``, NAME without the
-    ``clutter-``) or a TOML file."""
+    """A shipped clutter preset (``clutter``, ``clutter-small``, ``clutter-tiny``: the files
+    ``presets/NAME.toml``) or a TOML file."""
+    from grasp_bench.config import PRESET_DIR, from_dict, load_toml
+    from grasp_bench.errors import ConfigError
+
     text = str(name_or_path)
-    if text.startswith("clutter-") and not text.endswith(".toml"):
-        text = text[len("clutter-"):]
-    return load_preset(SceneGenerateConfig, text, "clutter")
+    if text.endswith(".toml") or "/" in text or "\\" in text:
+        return load_preset(SceneGenerateConfig, text, "clutter")
+    path = PRESET_DIR / f"{text}.toml"
+    if not text.startswith("clutter") or not path.is_file():
+        valid = sorted(p.stem for p in PRESET_DIR.glob("clutter*.toml"))
+        raise ConfigError(f"unknown clutter preset {text!r}; valid presets are: "
+                          f"{', '.join(valid)} (or give a path to a .toml file)")
+    return from_dict(SceneGenerateConfig, load_toml(path), f"clutter preset {text}")
 
 
 @dataclass(frozen=True)
