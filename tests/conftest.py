@@ -40,3 +40,13 @@ def tiny_dataset(catalogue, tmp_path_factory):
     from grasp_bench.data.recipe import load_generate_config
 
     return generate(catalogue, load_generate_config("tiny"), tmp_path_factory.mktemp("tiny"))
+
+
+@pytest.fixture(scope="session")
+def clutter_tiny_dataset(catalogue, tmp_path_factory):
+    """The `clutter-tiny` preset generated once: (path, summary)."""
+    from grasp_bench.data.scene_recipe import load_scene_generate_config
+    from grasp_bench.data.scenes import generate_scenes
+
+    return generate_scenes(catalogue, load_scene_generate_config("clutter-tiny"),
+                           tmp_path_factory.mktemp("clutter-tiny"))

@@ -378,7 +378,9 @@ def independent_trial(catalogue: Any, name: str, object_pose: np.ndarray,
                       position: np.ndarray, quaternion: np.ndarray, width: float,
                       gripper: GripperConfig | None = None,
                       settings: TrialSettings | None = None,
-                      trace: list[dict[str, Any]] | None = None) -> tuple[bool, dict[str, Any]]:
+                      trace: list[dict[str, Any]] | None = None,
+                      neighbours: list[tuple[str, np.ndarray]] | None = None
+                      ) -> tuple[bool, dict[str, Any]]:
     """Execute one grasp on catalogue object ``name`` lying at ``object_pose`` (4, 4).
 
     Parameters
@@ -401,6 +403,9 @@ def independent_trial(catalogue: Any, name: str, object_pose: np.ndarray,
         When given, a snapshot is appended at the end of each phase (settle, approach, close,
         lift, hold): object centre of mass (3,), the four joint positions, and the number of
         contact points (within ``touch_distance``) of palm, left and right with the object.
+    neighbours : list of (name, (4, 4) pose), optional
+        A clutter scene's other objects, spawned as further bodies: the grasp is judged on
+        ``name`` alone, and the gripper at the pre-grasp inside a neighbour is "start".
 
     Returns
     -------
@@ -422,6 +427,11 @@ def independent_trial(catalogue: Any, name: str, object_pose: np.ndarray,
     open_w = min(float(width) + s.open_margin, g.max_width)
     mesh = catalogue.mesh(name)
     why, low = unreachable(mesh, object_pose, grasp, rot, open_w, g, s.table_tolerance)
+    pre = grasp - rot[:, 0] * g.pregrasp_offset
+    if not why and any(gripper_hits_object(catalogue.mesh(n), np.asarray(pose, np.float64),
+                                           pre, rot, open_w / 2, g)
+                       for n, pose in neighbours or []):
+        why = "start"
     info: dict[str, Any] = {"infeasible": why, "lift": 0.0, "left_contact": False,
                             "right_contact": False, "left_force": 0.0, "right_force": 0.0,
                             "gap_closed": float("nan"), "gap_end": float("nan"),
@@ -432,7 +442,7 @@ def independent_trial(catalogue: Any, name: str, object_pose: np.ndarray,
     client = p.connect(p.DIRECT)
     try:
         success = _simulate(p, client, catalogue, name, object_pose, grasp, rot, open_w, g,
-                            s, info, trace)
+                            s, info, trace, neighbours or [])
     finally:
         p.disconnect(client)
     return success, info
@@ -476,10 +486,13 @@ def build_world(p: Any, c: int, catalogue: Any, name: str, object_pose: np.ndarr
 def _simulate(p: Any, c: int, catalogue: Any, name: str, object_pose: np.ndarray,
               grasp: np.ndarray, rot: np.ndarray, open_w: float, g: GripperConfig,
               s: TrialSettings, info: dict[str, Any],
-              trace: list[dict[str, Any]] | None) -> bool:
+              trace: list[dict[str, Any]] | None,
+              neighbours: list[tuple[str, np.ndarray]]) -> bool:
     """The simulation of independent_trial in client ``c``; fills ``info``, returns success."""
     dt = s.time_step
     _, obj, robot = build_world(p, c, catalogue, name, object_pose, grasp, rot, g, s)
+    for n, pose in neighbours:
+        load_object(p, c, catalogue, n, np.asarray(pose, np.float64), s)
     # The fingers' lead screws do not back-drive: each finger's upper joint limit follows it
     # down (a ratchet, ``backlash`` behind), so loads cannot open it; its motor only closes.
     ratchet = {}

@@ -30,9 +30,9 @@ def _hash(path: Path) -> str:
         return str(f.attrs["content_hash"])
 
 
-@pytest.fixture(scope="module")
-def clutter_tiny(catalogue, tmp_path_factory):
-    return generate_scenes(catalogue, TINY, tmp_path_factory.mktemp("clutter"))
+@pytest.fixture()
+def clutter_tiny(clutter_tiny_dataset):
+    return clutter_tiny_dataset
 
 
 def test_same_hash_with_one_and_two_workers_and_on_dask(catalogue, clutter_tiny, tmp_path):
