@@ -112,13 +112,19 @@ def generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, *,
              runner: Runner | None = None) -> tuple[Path, dict[str, Any]]:
     """Make the dataset of ``cfg`` in ``out_dir``; return its path and a summary."""
     runner = runner or Runner()
-    out = output_path(out_dir, cfg)
+    return locked(output_path(out_dir, cfg), runner,
+                  lambda: _generate(catalogue, cfg, out_dir, runner))
+
+
+def locked(out: Path, runner: Runner, make: Any) -> Any:
+    """``make()`` under the work folder's lock (work_lock) of output ``out``, an OSError
+    turned into one line that says the work is kept, and the runner closed after."""
     try:
         with work_lock(out.with_name(out.name.replace(".h5", ".work")), out):
-            return _generate(catalogue, cfg, out_dir, runner)
+            return make()
     except OSError as exc:
         raise GraspBenchError(
-            f"cannot write under {out_dir}: {exc.strerror or exc}; what was done is kept in "
+            f"cannot write under {out.parent}: {exc.strerror or exc}; what was done is kept in "
             "its .work folder: free space or fix the path and run the same command to resume"
         ) from None
     finally:

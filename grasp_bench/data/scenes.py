@@ -25,12 +25,12 @@ from grasp_bench.data.assemble import (
     labels_kept,
     to_arrays,
 )
-from grasp_bench.data.generate import check_work, work_lock
+from grasp_bench.data.generate import check_work, locked
 from grasp_bench.data.jobs import load_job
 from grasp_bench.data.runner import Runner
 from grasp_bench.data.scene_jobs import scene_file, scene_id, scene_job, split_names
 from grasp_bench.data.scene_recipe import SceneGenerateConfig, resolve_scenes
-from grasp_bench.errors import ConfigError, GraspBenchError
+from grasp_bench.errors import ConfigError
 from grasp_bench.sensing.scene_capture import point_classes
 
 if TYPE_CHECKING:
@@ -46,16 +46,9 @@ def generate_scenes(catalogue: Catalogue, cfg: SceneGenerateConfig, out_dir: str
     """Make the clutter dataset of ``cfg`` in ``out_dir``; return its path and a summary."""
     runner = runner or Runner()
     out = scenes_output_path(out_dir, cfg)
-    try:
-        with work_lock(out.with_name(out.name.replace(".h5", ".work")), out):
-            return _generate(catalogue, cfg, out, runner)
-    except OSError as exc:
-        raise GraspBenchError(
-            f"cannot write under {out_dir}: {exc.strerror or exc}; what was done is kept in "
-            "its .work folder: free space or fix the path and run the same command to resume"
-        ) from None
-    finally:
-        runner.close()
+    result: tuple[Path, dict[str, Any]] = locked(
+        out, runner, lambda: _generate(catalogue, cfg, out, runner))
+    return result
 
 
 def _generate(catalogue: Catalogue, cfg: SceneGenerateConfig, out: Path, runner: Runner

@@ -5,7 +5,6 @@ the gripper's boxes over the cloud)."""
 
 from __future__ import annotations
 
-import io
 import os
 import pathlib
 from collections.abc import Sequence
@@ -13,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grasp_bench.images import save_png
+from grasp_bench.images import save_figure
 
 #: Instance colours (RGB in [0, 1]); instance i takes row i mod len.
 PALETTE = np.array([[0.90, 0.35, 0.25], [0.25, 0.55, 0.85], [0.35, 0.70, 0.35],
@@ -108,10 +107,4 @@ def scene_sheet(panels: Sequence[ScenePanel], out: str | os.PathLike[str],
             ax3.set_title("best kept grasp of each object" if with_grasps
                           else "cloud by instance", fontsize=8)
     fig.tight_layout()
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png")
-    plt.close(fig)
-    from PIL import Image
-
-    image = np.asarray(Image.open(io.BytesIO(buf.getvalue())).convert("RGB"))
-    return save_png(image, out)
+    return save_figure(fig, out)

@@ -46,13 +46,18 @@ METRICS: tuple[tuple[str, str, bool], ...] = (
     ("rotation_skill", "rotation skill", False),
     ("collision_free", "collision-free", True),
     ("precision_at_5", "precision@5", True),
+    # Clutter (scoring/scene_scoring.py): each layout's grasp success, and the share of top
+    # grasps that moved another object.
+    ("pile_success", "pile success", True),
+    ("packed_success", "packed success", True),
+    ("knocked", "knocked others", True),
 )
 
 #: The metrics the page shows before its switch is turned (the rest are one click away).
 DECIDING = ("physics_success", "robust_success", "classification")
 
 #: Which end of each metric is better (for the first click on its heading).
-LOWER_IS_BETTER = frozenset({"rotation_error_deg"})
+LOWER_IS_BETTER = frozenset({"rotation_error_deg", "knocked"})
 
 #: The reference rows every table carries (scoring/references.py), in the order shown.
 REFERENCE_MODELS = ("oracle", "heuristic", "constant", "random")

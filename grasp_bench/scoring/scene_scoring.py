@@ -119,6 +119,17 @@ def score_scenes(dataset: str | Path, predictions: str | Path, catalogue: Catalo
     out["per_class"] = {c: M.rate(sum(p["physics"] for p in per if p[key] == i),
                                   sum(p[key] == i for p in per))
                         for i, c in enumerate(CLASSES) if any(p[key] == i for p in per)}
+    # The keys a leaderboard entry reads (scoring/leaderboard.make_entry): physics success is
+    # both layouts' grasp success; what a clutter score does not measure is not given.
+    from grasp_bench.files import file_sha256
+
+    out.update({"clouds": len(rows), "predictions_sha256": file_sha256(predictions),
+                "classification": None, "fitness_accuracy": None,
+                "physics_success": out.get("all", {}).get("success"),
+                "robust_success": out.get("all", {}).get("robust"),
+                "pile_success": out.get("pile", {}).get("success"),
+                "packed_success": out.get("packed", {}).get("success"),
+                "knocked": out.get("all", {}).get("knocked")})
     out["per_cloud"] = per
     return out
 

@@ -424,6 +424,16 @@ class TrialRig:
                 break  # the fade-out only eases the shake: what survived its peak stays held
         self.record("hold")
 
+    def execute(self) -> tuple[float, bool, bool]:
+        """The trial's steps after place_object, in order (build_gripper, approach, close,
+        then lift and hold unless it closed on nothing), and its measure."""
+        self.build_gripper()
+        self.approach()
+        self.close()
+        if not (self.cfg.early_stop and self.closed_on_nothing()) and self.lift():
+            self.hold()
+        return self.measure()
+
     def measure(self) -> tuple[float, bool, bool]:
         """How high (m) the object's centre of mass is above where it lay, and whether it
         touches the left and the right finger."""

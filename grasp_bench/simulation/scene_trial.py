@@ -121,12 +121,7 @@ def scene_trial(scene: SceneModel, position: np.ndarray,
     p, c = rig.p, rig.c
     start = {i: np.asarray(p.getBasePositionAndOrientation(b, physicsClientId=c)[0])
              for i, b in others.items()}
-    rig.build_gripper()
-    rig.approach()
-    rig.close()
-    if not (cfg.early_stop and rig.closed_on_nothing()) and rig.lift():
-        rig.hold()
-    lift, left, right = rig.measure()
+    lift, left, right = rig.execute()
     moved = sum(
         float(np.linalg.norm(np.asarray(p.getBasePositionAndOrientation(
             b, physicsClientId=c)[0]) - start[i])) > DISTURBED

@@ -110,10 +110,5 @@ def grasp_trial(catalogue: Catalogue, name: str, object_pose: np.ndarray,
     plan = plan_trial(model, object_pose, grasp_pos, quat, float(width), open_w, g, cfg)
     rig = TrialRig(model, plan, g, cfg, dt, trace)  # this process's world, emptied
     rig.place_object(object_pose)
-    rig.build_gripper()
-    rig.approach()
-    rig.close()
-    if not (cfg.early_stop and rig.closed_on_nothing()) and rig.lift():
-        rig.hold()
-    lift, left, right = rig.measure()
+    lift, left, right = rig.execute()
     return GraspTrial(bool(lift >= cfg.min_lift and left and right), lift, left, right)
