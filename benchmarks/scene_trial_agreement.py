@@ -1,9 +1,10 @@
-"""Usage: scene_trial_agreement.py DATASET [N] [--seed S]. How often the grasp trial in a
-clutter scene (simulation/scene_trial.py) and the independent trial of
+"""Usage: scene_trial_agreement.py DATASET [N] [--seed S] [--part K/M]. How often the grasp
+trial in a clutter scene (simulation/scene_trial.py) and the independent trial of
 tests/independent_trial.py, extended to scenes (the neighbours as further bodies, the grasp
 judged on the object it was annealed on), agree. Samples N grasps (default 240) of DATASET's
 test scenes, half kept labels and half not (collision-free), and runs both on each; prints
-the confusion matrix, the agreement by layout and each disagreement. Last line: JSON."""
+the confusion matrix, the agreement by layout and each disagreement; ``--part K/M`` runs the
+K-th of M interleaved parts of the same sample (one process a core). Last line: JSON."""
 
 from __future__ import annotations
 
@@ -34,7 +35,9 @@ def main() -> None:
     ap.add_argument("dataset")
     ap.add_argument("n", nargs="?", type=int, default=240)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--part", default="1/1")
     a = ap.parse_args()
+    k, m = (int(x) for x in a.part.split("/"))
     arrays, attrs = read_scenes(a.dataset, verify=True)
     cat = catalogue_of(attrs, None, Path(a.dataset))
     sc, so, gr = arrays["scenes"], arrays["scene_objects"], arrays["grasps"]
@@ -45,7 +48,7 @@ def main() -> None:
     kept, other = np.flatnonzero(free & gr["kept"]), np.flatnonzero(free & ~gr["kept"])
     pick = np.sort(np.concatenate([rng.choice(kept, min(a.n // 2, len(kept)), replace=False),
                                    rng.choice(other, min(a.n - a.n // 2, len(other)),
-                                              replace=False)]))
+                                              replace=False)]))[k - 1::m]
     confusion = np.zeros((2, 2), dtype=int)  # rows: scene trial, columns: independent
     by_kind: dict[str, list[int]] = {}
     worse = []
