@@ -3,7 +3,8 @@ trial in a clutter scene (simulation/scene_trial.py) and the independent trial o
 tests/independent_trial.py, extended to scenes (the neighbours as further bodies, the grasp
 judged on the object it was annealed on), agree. Samples N grasps (default 240) of DATASET's
 test scenes, half kept labels and half not (collision-free), and runs both on each; prints
-the confusion matrix, the agreement by layout and each disagreement; ``--part K/M`` runs the
+the confusion matrix, the agreement by layout, how many of the sampled kept labels held in
+the scene trial, and each disagreement; ``--part K/M`` runs the
 K-th of M interleaved parts of the same sample (one process a core). Last line: JSON."""
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ def main() -> None:
     confusion = np.zeros((2, 2), dtype=int)  # rows: scene trial, columns: independent
     by_kind: dict[str, list[int]] = {}
     worse = []
+    kept_held: list[int] = []
     models: dict[int, SceneModel] = {}
     t0 = time.perf_counter()
     for g in progress(pick, desc="grasps"):
@@ -69,6 +71,8 @@ def main() -> None:
                                          neighbours=[(obj_names[j], poses[j]) for j in range(n)
                                                      if j != i])
         confusion[int(ours), int(theirs)] += 1
+        if gr["kept"][g]:
+            kept_held.append(int(ours))
         kind = sc["kind"][r].decode()
         by_kind.setdefault(kind, []).append(int(ours == theirs))
         if ours != theirs:
@@ -83,6 +87,8 @@ def main() -> None:
                       "grasps": int(confusion.sum()),
                       "agreement": round(agree / confusion.sum(), 4),
                       "confusion_scene_by_independent": confusion.tolist(),
+                      "kept_sampled": len(kept_held),
+                      "kept_held_in_scene": int(sum(kept_held)),
                       "agreement_by_kind": {k: round(float(np.mean(v)), 4)
                                             for k, v in by_kind.items()},
                       "wall_s": round(time.perf_counter() - t0, 1)}))
