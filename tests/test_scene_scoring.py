@@ -116,3 +116,15 @@ def test_score_and_compare_on_the_command_line(tiny, oracle, tmp_path):
     assert r.exit_code == 0 and "McNemar" in r.output
     r = runner.invoke(main, ["score", str(tmp_path / "rule.json"), "--dataset", str(tiny)])
     assert r.exit_code == 2 and len(r.output.strip().splitlines()) == 1
+
+
+def test_a_scene_score_makes_a_leaderboard_entry(catalogue, tiny, oracle):
+    from grasp_bench.scoring.leaderboard import make_entry
+
+    r = score_scenes(tiny, oracle, catalogue, K1, Runner())
+    entry = make_entry([r], seeds=[0], parameters=0, command="grasp-bench reference oracle")
+    m = entry["metrics"]
+    assert entry["reference"] and entry["clouds"] == 2
+    assert m["pile_success"]["mean"] == r["pile"]["success"]["rate"]
+    assert m["physics_success"]["mean"] == r["all"]["success"]["rate"]
+    assert m["classification"] is None and m["fitness_accuracy"] is None
