@@ -210,3 +210,20 @@ def test_a_scene_trial_counts_only_the_target_and_refuses_a_start_inside_another
     above[1, :3, 3] = [pos[0], pos[1], pos[2] + 0.20]
     blocked = SceneModel(catalogue, scene.names, above)
     assert scene_trial(blocked, pos, down, 0.10).infeasible == "start"
+
+
+def test_a_noisy_scene_capture_keeps_its_instances(catalogue):
+    import open3d as o3d
+
+    from grasp_bench.sensing.scene_capture import capture_scene, load_scene_capture_config
+
+    cap = capture_scene(catalogue, FIVE, "pile", load_scene_capture_config("kinect"), 5)
+    cloud = cap.cloud
+    assert cloud.discarded is None and cloud.points.shape == (2048, 3)
+    for i in set(np.unique(cloud.instance).tolist()) - {-1}:
+        v, f = catalogue.posed_mesh(cap.scene.names[i], cap.scene.poses[i])
+        rc = o3d.t.geometry.RaycastingScene()
+        rc.add_triangles(o3d.core.Tensor(v.astype(np.float32)),
+                         o3d.core.Tensor(np.asarray(f, dtype=np.uint32)))
+        d = rc.compute_distance(o3d.core.Tensor(cloud.points[cloud.instance == i])).numpy()
+        assert np.median(d) < 0.004, cap.scene.names[i]  # Kinect noise: a few mm
