@@ -83,6 +83,7 @@ def _generate_scenes(preset: str, out_dir: Path, catalogue_dir: Path | None, run
     path, summary = generate_scenes(Catalogue.load(catalogue_dir),
                                     load_scene_generate_config(preset), out_dir,
                                     runner=runner)  # type: ignore[arg-type]
+    _published(path, summary)
     if as_json:
         echo_json(summary)
         return
@@ -95,6 +96,8 @@ def _generate_scenes(preset: str, out_dir: Path, catalogue_dir: Path | None, run
     if summary["discarded"]:
         click.echo(f"  {len(summary['discarded'])} scenes left out (their capture was "
                    "discarded; see --json)")
+    if summary.get("published") is not None:
+        click.echo(f"  {summary['published_line']}")
 
 
 def _published(path: Path, summary: dict) -> None:

@@ -59,6 +59,17 @@ def compare(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
     if "physics" in out["metrics"]:
         out["mcnemar_physics"] = M.mcnemar(_column(a, "physics") > 0.5,
                                            _column(b, "physics") > 0.5)
+        # Clutter scores: each layout apart too (its rows carry "kind").
+        kinds = [r.get("kind") for r in a["per_cloud"]]
+        if all(k is not None for k in kinds):
+            out["by_kind"] = {}
+            for kind in sorted(set(kinds)):
+                rows = np.array([k == kind for k in kinds])
+                va, vb = _column(a, "physics")[rows], _column(b, "physics")[rows]
+                d = M.paired_bootstrap(va, vb)
+                d["mcnemar"] = M.mcnemar(va > 0.5, vb > 0.5)
+                d["a_mean"], d["b_mean"] = round(float(va.mean()), 4), round(float(vb.mean()), 4)
+                out["by_kind"][kind] = d
     return out
 
 
@@ -77,4 +88,10 @@ def compare_table(result: dict[str, Any]) -> str:
         lines.append(f"  physics, McNemar exact: only A held {mc['only_a']}, only B held "
                      f"{mc['only_b']}, both {mc['both']}, neither {mc['neither']}: "
                      f"p = {mc['p_value']:.4g}")
+    for kind, d in result.get("by_kind", {}).items():
+        lo, hi = d["ci95"]
+        k = d["mcnemar"]
+        lines.append(f"  {kind}: physics {d['a_mean']:.4f} vs {d['b_mean']:.4f}, "
+                     f"{d['difference']:+.4f} [{lo:+.4f}, {hi:+.4f}]; McNemar only A "
+                     f"{k['only_a']}, only B {k['only_b']}: p = {k['p_value']:.4g} (n {d['n']})")
     return "\n".join(lines)

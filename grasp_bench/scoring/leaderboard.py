@@ -303,7 +303,10 @@ def groups(entries: list[tuple[Path, dict[str, Any]]]
     for dataset, split in sorted(found, key=order):
         mine = sorted([(p, e) for p, e in measured
                        if (e["dataset"], e["split"]) == (dataset, split)], key=key)
-        out.append((dataset, split, mine + [(p, e) for p, e in reported if e["split"] == split]))
+        # The thesis' reported rows are single-object results: not beside clutter scores.
+        clutter = any(e["metrics"].get("pile_success") for _, e in mine)
+        out.append((dataset, split, mine + [(p, e) for p, e in reported
+                                            if e["split"] == split and not clutter]))
     return out
 
 

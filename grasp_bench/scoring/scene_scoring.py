@@ -101,7 +101,7 @@ def score_scenes(dataset: str | Path, predictions: str | Path, catalogue: Catalo
                     "knocked": res["knocked"], "grasped_class": res["grasped_class"],
                     "target_class": int(sc["target_class"][r]),
                     "infeasible": res["infeasible"]})
-    out: dict[str, Any] = {"dataset": attrs["dataset_name"],
+    out: dict[str, Any] = {"dataset": f"{attrs['dataset_name']}@{attrs['dataset_version']}",
                            "dataset_version": attrs["dataset_version"],
                            "dataset_content_hash": attrs["content_hash"], "split": split,
                            "model": pattrs["model"], "task": task, "scenes": len(rows),
@@ -154,7 +154,7 @@ def _check_values(where: str, g: dict[str, np.ndarray], max_width: float) -> Non
 
 def scene_score_table(r: dict[str, Any]) -> str:
     """A short text table of a scene score."""
-    lines = [f"{r['model']} on {r['dataset']} v{r['dataset_version']} {r['split']} "
+    lines = [f"{r['model']} on {r['dataset']} {r['split']} "
              f"(task {r['task']}, {r['scenes']} scenes)"]
     for kind in ("pile", "packed", "all"):
         if kind in r:
