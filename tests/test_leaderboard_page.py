@@ -20,6 +20,7 @@ from grasp_bench.scoring.leaderboard import (
     kind,
     load_entries,
     page_columns,
+    page_tables,
     render,
 )
 
@@ -176,10 +177,14 @@ def test_the_tables_fit_a_laptop_screen_and_reported_rows_are_one_line(board):
     main = [c.label for c in columns if c.main]
     assert main[1:4] == ["physics success", "robust success", "classification"]
     assert seen["tables"] and any(t["reported"] for t in seen["tables"])
-    for t in seen["tables"]:
+    tables = page_tables(groups(load_entries(board / "entries")))
+    assert len(tables) == len(seen["tables"])
+    for t, table in zip(seen["tables"], tables, strict=True):
         assert t["right"] <= seen["viewport"], t
         assert t["before"] == main  # the deciding columns first, the rest behind the switch
-        assert t["after"] == [c.label for c in columns]
+        # The switch shows the table's own metrics: those its rows have.
+        assert t["after"] == [c.label for c in table.columns]
+        assert set(t["after"]) <= {c.label for c in columns}
         for row in t["reported"]:
             assert row["line"] > 0 and row["row"] <= row["padding"] + 1.5 * row["line"] + 2, row
 

@@ -77,6 +77,20 @@ def read_scenes(path: str | Path, verify: bool = False) -> tuple[Arrays, dict[st
     return arrays, attrs
 
 
+def write_layout(path: str | Path, arrays: Arrays, attrs: dict[str, Any],
+                 groups: dict[str, tuple[Field, ...]]) -> Path:
+    """Write a file of another declared layout (``groups``; its attributes already checked),
+    atomically, as every writer here does."""
+    return _write(path, arrays, attrs, groups)
+
+
+def read_layout(path: str | Path, groups: dict[str, tuple[Field, ...]], fmt: str
+                ) -> tuple[Arrays, dict[str, Any]]:
+    """A predictions-like file of another declared layout (``groups``, format ``fmt``),
+    checked against it."""
+    return _read(path, groups, predictions=True, fmt=fmt)
+
+
 def write_predictions(path: str | Path, arrays: Arrays, attrs: dict[str, Any]) -> Path:
     """Write a predictions file (schema.PREDICTION_GROUPS and PREDICTION_ATTRS) from whole
     arrays and attributes; ``PredictionsBuilder`` makes both from a model's answers."""

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from grasp_bench.data.h5io import Arrays, _read, _write, read_attrs, read_scenes
+from grasp_bench.data.h5io import Arrays, read_attrs, read_layout, read_scenes, write_layout
 from grasp_bench.data.schema import (
     SCENE_PREDICTION_GROUPS,
     SCENE_PREDICTIONS_FORMAT,
@@ -92,7 +92,7 @@ class ScenePredictionsBuilder:
                        for f in SCENE_PREDICTION_GROUPS["grasps"]}}
         check_arrays(arrays, SCENE_PREDICTION_GROUPS)
         check_attrs(self.attrs, predictions=True, fmt=SCENE_PREDICTIONS_FORMAT)
-        return _write(out, arrays, self.attrs, SCENE_PREDICTION_GROUPS)
+        return write_layout(out, arrays, self.attrs, SCENE_PREDICTION_GROUPS)
 
 
 def read_scene_predictions(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
@@ -101,5 +101,4 @@ def read_scene_predictions(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
     if attrs.get("format") != SCENE_PREDICTIONS_FORMAT:
         raise SchemaError(f"{path}: not a {SCENE_PREDICTIONS_FORMAT} file (format "
                           f"{attrs.get('format')!r}); write it with ScenePredictionsBuilder")
-    return _read(path, SCENE_PREDICTION_GROUPS, predictions=True,
-                 fmt=SCENE_PREDICTIONS_FORMAT)
+    return read_layout(path, SCENE_PREDICTION_GROUPS, SCENE_PREDICTIONS_FORMAT)

@@ -382,6 +382,16 @@ def _row(path: Path, e: dict[str, Any]) -> list[str]:
     return [label(e), *deciding, seeds, kind(e), *rest, params, where]
 
 
+def shown(rows: list[tuple[Path, dict[str, Any]]]) -> list[bool]:
+    """Which cells of _HEAD a table shows: every column but the metrics behind the switch
+    that none of its rows has (a clutter table has no classification; a single-object
+    table no pile success)."""
+    has = {k for _, e in rows for k, v in e["metrics"].items() if v is not None}
+    rest = [k in has for k, _, _ in _REST]
+    n_deciding = sum(k in DECIDING for k, _, _ in METRICS)
+    return [True] * (1 + n_deciding + 2) + rest + [True, True]
+
+
 def markdown(tables: list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]) -> str:
     """LEADERBOARD.md: one table per dataset and split, the deciding metrics first."""
     md = ["# grasp_bench leaderboard", "", INTRO, ""]
@@ -389,8 +399,11 @@ def markdown(tables: list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]) -
         md += [f"## {dataset}, split {split}", ""]
         line = provenance(dataset, rows)
         md += [f"Dataset {line}.", ""] if line else []
-        md += ["| " + " | ".join(_HEAD) + " |", "|" + "---|" * len(_HEAD)]
-        md += ["| " + " | ".join(_row(path, e)) + " |" for path, e in rows]
+        keep = shown(rows)
+        head = [h for h, k in zip(_HEAD, keep, strict=True) if k]
+        md += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        md += ["| " + " | ".join(c for c, k in zip(_row(path, e), keep, strict=True) if k)
+               + " |" for path, e in rows]
         md.append("")
     return "\n".join(md)
 
@@ -401,7 +414,7 @@ def page_columns() -> list[Column]:
     deciding = [Column(lbl) for k, lbl, _ in METRICS if k in DECIDING]
     rest = [Column(lbl, main=False, lower_is_better=k in LOWER_IS_BETTER)
             for k, lbl, _ in _REST]
-    return [Column("model", text=True), *deciding, Column("seeds"), *rest,
+    return [Column("model", text=True), *deciding, Column("seeds", css="seeds"), *rest,
             Column("parameters", main=False), Column("entry", text=True, css="src")]
 
 
@@ -430,23 +443,40 @@ def _page_row(path: Path, e: dict[str, Any]) -> Row:
     return Row(kind(e), (
         Cell(label(e), label(e)),
         *[_metric(e["metrics"].get(k), r) for k, _, r in METRICS if k in DECIDING],
-        Cell("reported" if e["reported"] else seeds_text(e), str(n)),
+        _seeds_cell(e, n),
         *[_metric(e["metrics"].get(k), r) for k, _, r in _REST],
         Cell(f"{params:,}" if params else "-", str(params)), where))
+
+
+def _seeds_cell(e: dict[str, Any], n: int) -> Cell:
+    """The page's seeds cell: the count and the seeds' range, "seeds disagree" below them
+    (the cell stays narrow enough for a laptop's screen)."""
+    if e["reported"]:
+        return Cell("reported", str(n))
+    physics = e["metrics"].get("physics_success")
+    spread = spread_text(physics, rate=True)
+    return Cell(str(n) + (f" ({spread})" if spread else ""), str(n),
+                interval="seeds disagree" if disagree(physics) else None)
 
 
 def page_tables(tables: list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]
                 ) -> list[Table]:
     """The tables of groups as the page draws them."""
     out = []
+    columns = page_columns()
     for dataset, split, rows in tables:
         name, _, version = dataset.partition("@")
+        # The page's columns are _HEAD's but "kind" (a row's style there).
+        keep = [k for k, h in zip(shown(rows), _HEAD, strict=True) if h != "kind"]
+        page_rows = [_page_row(path, e) for path, e in rows]
         out.append(Table(
             anchor=re.sub(r"[^A-Za-z0-9_.-]+", "-", f"{dataset}-{split}"), name=name,
             version=version, split=split,
             hashes=tuple(sorted({e["content_hash"] for _, e in rows if not e["reported"]})),
             provenance=provenance(dataset, rows),
-            rows=tuple(_page_row(path, e) for path, e in rows)))
+            rows=tuple(Row(r.body, tuple(c for c, k in zip(r.cells, keep, strict=True) if k))
+                       for r in page_rows),
+            columns=tuple(c for c, k in zip(columns, keep, strict=True) if k)))
     return out
 
 

@@ -89,6 +89,8 @@ class Table:
     hashes: tuple[str, ...]
     provenance: str
     rows: tuple[Row, ...]
+    #: The table's own columns (its rows' cells in this order); () for the page's.
+    columns: tuple[Column, ...] = ()
 
 
 _STYLE = """
@@ -106,6 +108,7 @@ table{border-collapse:collapse;font-size:.9em}
 th,td{border-bottom:1px solid #ddd;padding:.3em .6em;text-align:right;vertical-align:top;
 white-space:nowrap}
 th:first-child,td:first-child,.src{text-align:left}
+td.seeds .ci{display:block;margin-left:0}
 thead th{position:sticky;top:0;background:#fafafa;cursor:pointer;user-select:none;
 border-bottom:2px solid #999}
 thead th[aria-sort=descending]::after{content:" \\25BC"}
@@ -249,10 +252,11 @@ def page(columns: Sequence[Column], tables: Sequence[Table], intro: str, lede: s
            "<h1>grasp_bench leaderboard</h1>", f'<p class="lede">{inline(lede)}</p>',
            f'<details class="intro"><summary>How each figure is measured</summary>'
            f"<p>{inline(intro)}</p></details>"]
-    out.append("<nav>" + "".join(
+    # Spaces between the links: each link stays on one line, the row wraps between them.
+    out.append("<nav>" + " ".join(
         f'<a href="#{t.anchor}">{html.escape(t.name)} {html.escape(t.version)}, '
         f"{html.escape(t.split)}</a>" for t in tables) + "</nav>")
     for table in tables:
-        out += _table(table, columns)
+        out += _table(table, table.columns or columns)
     out += [f"<script>{_SCRIPT}</script>", "</body></html>"]
     return "\n".join(out) + "\n"

@@ -10,8 +10,8 @@ file), scored like any model's:
   highest cluster whose width fits the stroke (the highest cluster if none does); the next
   clusters by height follow as ranks 1.. . It is class-blind: on the target task it answers
   as on the other.
-- ``constant``: one grasp for every scene: straight down at the workspace's middle, 3 cm
-  above the table, opened 8 cm, closing along x.
+- ``constant``: one grasp for every scene: straight down at the workspace's middle, its
+  fingertips 5 mm above the table (the centre 3.75 cm up), opened 8 cm, closing along x.
 - ``random``: a random cloud point, rotation and opening.
 """
 
@@ -32,6 +32,9 @@ CLUSTER_GAP = 0.008
 #: The heuristic's smallest cluster (points): smaller ones are noise or slivers.
 CLUSTER_MIN = 20
 RANKS = 5
+#: The constant grasp's centre above the table (m): half a pad (3.25 cm) and 5 mm, so that
+#: its fingertips clear the table (lower, no arm could execute it).
+CONSTANT_HEIGHT = 0.0375
 
 
 def clusters(points: np.ndarray, gap: float = CLUSTER_GAP, min_points: int = CLUSTER_MIN
@@ -87,7 +90,7 @@ def scene_reference_predictions(name: str, dataset: str | Path, split: str, out:
             grasps = heuristic_grasps(pts)
         elif name == "constant":
             mid = (lo + hi) / 2
-            grasps = [(np.array([mid[0], mid[1], 0.03]),
+            grasps = [(np.array([mid[0], mid[1], CONSTANT_HEIGHT]),
                        np.array([0.0, 0.70710678, 0.70710678, 0.0]), 0.08)]
         else:
             k = rng.choice(len(pts), RANKS, replace=False)
