@@ -163,3 +163,28 @@ def test_scene_dataset_items_carry_instances_and_grasp_targets(clutter_tiny):
     assert tuple(torch_item["points"].shape) == (2048, 3)
     with pytest.raises(Exception, match="unknown scene kind"):
         SceneDataset(clutter_tiny[0], "test", kind="heap")
+
+
+def test_a_discarded_scene_is_replaced_by_the_next_of_its_split(catalogue, tmp_path,
+                                                               monkeypatch):
+    import dataclasses
+
+    from grasp_bench.data import scene_jobs
+
+    real = scene_jobs.make_scene
+
+    def make(cat, res, split, kind, index):  # the chain discards test/pile 0's capture
+        data = real(cat, res, split, kind, index)
+        if (split, kind, index) == ("test", "pile", 0):
+            data["discarded"] = np.asarray("only 10 scene points, fewer than 1024")
+        return data
+
+    monkeypatch.setattr(scene_jobs, "make_scene", make)
+    cfg = dataclasses.replace(TINY, train_pile=0, train_packed=1, test_packed=0)
+    path, summary = generate_scenes(catalogue, cfg, tmp_path)
+    assert summary["discarded"] == [["test", "pile", 0, "only 10 scene points, fewer than 1024"]]
+    arrays, _ = read_scenes(path)
+    sc = arrays["scenes"]
+    rows = [(s.decode(), k.decode(), int(i)) for s, k, i in
+            zip(sc["split"], sc["kind"], sc["scene_index"], strict=True)]
+    assert rows == [("train", "packed", 0), ("test", "pile", 1)]

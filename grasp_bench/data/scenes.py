@@ -68,8 +68,9 @@ def _generate(catalogue: Catalogue, cfg: SceneGenerateConfig, out: Path, runner:
         raise ConfigError(f"the catalogue {catalogue.root} has no objects for the splits "
                           f"{sorted(splits)}")
     idents = cfg.scenes()
-    jobs = [(str(catalogue.root), str(work), config_json, scene_id(*k)) for k in idents]
-    runner.map(scene_job, jobs, "scenes")
+    base = (str(catalogue.root), str(work), config_json)
+    runner.map(scene_job, [(*base, scene_id(*k)) for k in idents], "scenes")
+    idents = _replace_discarded(runner, base, work, idents)
     scenes_s = time.perf_counter() - t0
     t1 = time.perf_counter()
     arrays, summary = assemble_scenes(catalogue, work, cfg, idents, names)
@@ -85,6 +86,39 @@ def _generate(catalogue: Catalogue, cfg: SceneGenerateConfig, out: Path, runner:
     summary["wall_s"] = round(time.perf_counter() - t0, 1)
     summary["file"] = str(out)
     return out, summary
+
+
+#: Rounds of replacement scenes for discarded ones (each round adds one scene a discard).
+REPLACE_ROUNDS = 3
+_ORDER = {"train": 0, "test": 1, "novel": 2, "pile": 0, "packed": 1}
+
+
+def _replace_discarded(runner: Runner, base: tuple[str, str, str], work: Path,
+                       idents: list[tuple[str, str, int]]) -> list[tuple[str, str, int]]:
+    """Every scene identity the file is assembled from: for each scene the chain discarded,
+    the next index of its split and layout, in up to REPLACE_ROUNDS rounds, so that a split
+    holds the scenes its recipe asks for (keyed by identity, like every scene: the same
+    replacements with any number of workers)."""
+    done = list(idents)
+    nxt: dict[tuple[str, str], int] = {}
+    for split, kind, index in idents:
+        nxt[(split, kind)] = max(nxt.get((split, kind), 0), index + 1)
+    todo = [k for k in idents if _discarded(work, k)]
+    for _ in range(REPLACE_ROUNDS):
+        if not todo:
+            break
+        extra = []
+        for split, kind, _index in todo:
+            extra.append((split, kind, nxt[(split, kind)]))
+            nxt[(split, kind)] += 1
+        runner.map(scene_job, [(*base, scene_id(*k)) for k in extra], "replacement scenes")
+        done += extra
+        todo = [k for k in extra if _discarded(work, k)]
+    return sorted(done, key=lambda k: (_ORDER[k[0]], _ORDER[k[1]], k[2]))
+
+
+def _discarded(work: Path, ident: tuple[str, str, int]) -> bool:
+    return bool(str(load_job(scene_file(work, *ident))["discarded"]))
 
 
 def _scene_points() -> int:
