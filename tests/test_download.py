@@ -464,12 +464,15 @@ def test_an_archive_past_the_extraction_limits_is_refused_and_kept(server, tmp_p
 
 def test_shipped_registry_is_valid_and_not_hosted():
     reg = load_registry()
-    assert reg.names() == ["grasp_bench-small", "grasp_bench-thesis"]
+    assert reg.names() == ["grasp_bench-clutter", "grasp_bench-small", "grasp_bench-thesis"]
     small = reg.resolve("grasp_bench-small")
     assert small.spec == "grasp_bench-small@0.6.0" and small.mirrors == ()
     assert small.regenerate == "grasp-bench generate --preset small --out-dir DIR"
     for e in reg.entries:
-        preset = ROOT / "grasp_bench" / "presets" / f"generate-{e.name.split('-', 1)[1]}.toml"
+        short = e.name.split("-", 1)[1]
+        presets = ROOT / "grasp_bench" / "presets"
+        preset = presets / (f"{short}.toml" if short.startswith("clutter")
+                            else f"generate-{short}.toml")
         assert f'version = "{e.version}"' in preset.read_text()  # the version it writes
         assert e.note and e.licence == "MIT" and e.citation.key
 
@@ -484,7 +487,8 @@ def test_download_of_an_unhosted_version_says_how_to_regenerate(tmp_path):
 
 def test_unknown_name_and_version_list_the_valid_ones(tmp_path):
     result = CliRunner().invoke(main, ["download", "grasp_bench-huge"])
-    assert "valid names are: grasp_bench-small, grasp_bench-thesis" in _one_line_error(result)
+    assert ("valid names are: grasp_bench-clutter, grasp_bench-small, grasp_bench-thesis"
+            in _one_line_error(result))
     result = CliRunner().invoke(main, ["cite", "grasp_bench-small@9.9.9"])
     assert "valid versions are: 0.6.0" in _one_line_error(result)
     result = CliRunner().invoke(main, ["cite", "small@latest"])

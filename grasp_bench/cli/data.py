@@ -119,11 +119,11 @@ def _published(path: Path, summary: dict) -> None:
 @json_option
 def info_cmd(file: Path, as_json: bool) -> None:
     """Provenance, counts and statistics of a dataset file."""
-    from grasp_bench.data.h5io import read_attrs
+    from grasp_bench.data.h5io import file_format
     from grasp_bench.data.schema import SCENES_FORMAT
     from grasp_bench.data.summary import info
 
-    if read_attrs(file).get("format") == SCENES_FORMAT:
+    if file_format(file) == SCENES_FORMAT:
         from grasp_bench.data.scenes import scene_info
 
         data = scene_info(file)
@@ -162,13 +162,13 @@ def info_cmd(file: Path, as_json: bool) -> None:
 def verify_cmd(file: Path, samples: int, seed: int, catalogue_dir: Path | None) -> None:
     """Regenerate random samples of a dataset from its recorded recipe and compare bytes."""
     from grasp_bench.data.carried import catalogue_of
-    from grasp_bench.data.h5io import read_attrs
+    from grasp_bench.data.h5io import file_format, read_attrs
     from grasp_bench.data.schema import SCENES_FORMAT
     from grasp_bench.data.verify import verify
 
     attrs = read_attrs(file)
     what = "clouds"
-    if attrs.get("format") == SCENES_FORMAT:
+    if file_format(file) == SCENES_FORMAT:
         from grasp_bench.data.scenes import verify_scenes
 
         r, what = verify_scenes(catalogue_of(attrs, catalogue_dir, file), file, samples,

@@ -94,11 +94,11 @@ def reference_cmd(name: str, dataset: Path, split: str, out: Path, seed: int,
                   task: str) -> None:
     """Write a reference's predictions (oracle: the labels; heuristic: a top-down rule;
     random; constant), to be scored and entered like any model's."""
-    from grasp_bench.data.h5io import read_attrs
+    from grasp_bench.data.h5io import file_format
     from grasp_bench.data.schema import SCENES_FORMAT
     from grasp_bench.scoring.references import reference_predictions
 
-    if read_attrs(dataset).get("format") == SCENES_FORMAT:
+    if file_format(dataset) == SCENES_FORMAT:
         from grasp_bench.scoring.scene_references import scene_reference_predictions
 
         path = scene_reference_predictions(name, dataset, split, out, task=task, seed=seed)
@@ -108,10 +108,10 @@ def reference_cmd(name: str, dataset: Path, split: str, out: Path, seed: int,
 
 
 def _is_scene_predictions(path: Path) -> bool:
-    from grasp_bench.data.h5io import read_attrs
+    from grasp_bench.data.h5io import file_format
     from grasp_bench.data.schema import SCENE_PREDICTIONS_FORMAT
 
-    return bool(read_attrs(path).get("format") == SCENE_PREDICTIONS_FORMAT)
+    return file_format(path) == SCENE_PREDICTIONS_FORMAT
 
 
 def _score_scenes(dataset: Path, predictions: Path, catalogue_dir: Path | None, cfg: Any,

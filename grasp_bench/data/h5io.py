@@ -378,6 +378,13 @@ def read_attrs(path: str | Path) -> dict[str, Any]:
                               ) from None
 
 
+def file_format(path: str | Path) -> str | None:
+    """A file's ``format`` root attribute when it is a string (None otherwise: the readers
+    then say what is wrong with the file)."""
+    fmt = read_attrs(path).get("format")
+    return fmt if isinstance(fmt, str) else None
+
+
 _VERIFIED: dict[tuple[str, int, int], str] = {}
 
 
