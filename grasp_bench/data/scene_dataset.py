@@ -16,12 +16,15 @@ from typing import Any
 
 import numpy as np
 
-from grasp_bench.data.dataset import SPLITS, as_tensors, augmented, point_targets
+from grasp_bench.data.dataset import (
+    SPLITS,
+    TARGET_FIELDS,
+    as_tensors,
+    augmented,
+    point_targets,
+)
 from grasp_bench.data.h5io import read_scenes
 from grasp_bench.errors import GraspBenchError
-
-_TARGET_FIELDS = ("point_index", "quaternion", "width", "approach_offset", "fitness", "kept",
-                  "rank")
 
 
 class SceneDataset:
@@ -73,7 +76,7 @@ class SceneDataset:
         r = int(self.rows[i])
         x, _, _ = normalise(self.scenes["points"][r])
         s, n = int(self.scenes["grasp_offset"][r]), int(self.scenes["grasp_count"][r])
-        targets = point_targets(len(x), {k: self.grasps[k][s:s + n] for k in _TARGET_FIELDS})
+        targets = point_targets(len(x), {k: self.grasps[k][s:s + n] for k in TARGET_FIELDS})
         xf = x.astype(np.float64)
         if self.augment:
             xf, targets["quaternion"] = augmented(xf, targets["quaternion"], self.rng)

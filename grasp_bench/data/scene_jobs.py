@@ -53,21 +53,23 @@ def split_names(cat: Any, split: str) -> list[str]:
     return sorted(e.name for e in cat.select([SPLIT_SETS[split]]))
 
 
-def scene_job(args: tuple[str, str, str, str]) -> tuple[str, str, int, int]:
-    """Make one scene and store it; returns (split, kind, index, kept grasps)."""
+def scene_job(args: tuple[str, str, str, str]) -> tuple[str, str, int, int, bool]:
+    """Make one scene and store it; returns (split, kind, index, kept grasps, whether its
+    capture was discarded)."""
     cat_dir, work_dir, config_json, ident = args
     split, kind, index_text = ident.split("|")
     index = int(index_text)
     out = scene_file(Path(work_dir), split, kind, index)
     if (done := finished(out)) is not None:
-        return split, kind, index, int(done["kept"].sum())
+        return split, kind, index, int(done["kept"].sum()), bool(str(done["discarded"]))
     if config_json not in _RESOLVED:
         _RESOLVED[config_json] = scene_resolved_from_json(config_json)
     res = _RESOLVED[config_json]
     cat = catalogue_at(cat_dir)
     data = make_scene(cat, res, split, kind, index)
     save_job(out, data)
-    return split, kind, index, int(np.asarray(data["kept"]).sum())
+    return (split, kind, index, int(np.asarray(data["kept"]).sum()),
+            bool(str(data["discarded"])))
 
 
 def make_scene(cat: Any, res: SceneResolved, split: str, kind: str, index: int

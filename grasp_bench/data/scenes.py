@@ -30,6 +30,7 @@ from grasp_bench.data.jobs import load_job
 from grasp_bench.data.runner import Runner
 from grasp_bench.data.scene_jobs import scene_file, scene_id, scene_job, split_names
 from grasp_bench.data.scene_recipe import SceneGenerateConfig, resolve_scenes
+from grasp_bench.data.schema import SCENE_GROUPS, SCENE_POINTS
 from grasp_bench.errors import ConfigError
 from grasp_bench.sensing.scene_capture import point_classes
 
@@ -55,10 +56,10 @@ def _generate(catalogue: Catalogue, cfg: SceneGenerateConfig, out: Path, runner:
               ) -> tuple[Path, dict[str, Any]]:
     t0 = time.perf_counter()
     res = resolve_scenes(cfg)
-    if res.capture.preprocess.n_points != _scene_points():
+    if res.capture.preprocess.n_points != SCENE_POINTS:
         raise ConfigError(f"scene-capture preset {cfg.capture_preset!r} makes "
                           f"{res.capture.preprocess.n_points}-point clouds; the clutter layout "
-                          f"holds {_scene_points()} (set preprocess.n_points)")
+                          f"holds {SCENE_POINTS} (set preprocess.n_points)")
     config_json = res.as_json()
     work = out.with_name(out.name.replace(".h5", ".work"))
     check_work(work, config_json)
@@ -69,11 +70,11 @@ def _generate(catalogue: Catalogue, cfg: SceneGenerateConfig, out: Path, runner:
                           f"{sorted(splits)}")
     idents = cfg.scenes()
     base = (str(catalogue.root), str(work), config_json)
-    runner.map(scene_job, [(*base, scene_id(*k)) for k in idents], "scenes")
-    idents = _replace_discarded(runner, base, work, idents)
+    done = runner.map(scene_job, [(*base, scene_id(*k)) for k in idents], "scenes")
+    idents = _replace_discarded(runner, base, idents, done)
     scenes_s = time.perf_counter() - t0
     t1 = time.perf_counter()
-    arrays, summary = assemble_scenes(catalogue, work, cfg, idents, names)
+    arrays, summary = assemble_scenes(catalogue, work, idents, names)
     from grasp_bench.data.carried import embedded_files
     from grasp_bench.data.h5io import write_scenes
 
@@ -93,8 +94,9 @@ REPLACE_ROUNDS = 3
 _ORDER = {"train": 0, "test": 1, "novel": 2, "pile": 0, "packed": 1}
 
 
-def _replace_discarded(runner: Runner, base: tuple[str, str, str], work: Path,
-                       idents: list[tuple[str, str, int]]) -> list[tuple[str, str, int]]:
+def _replace_discarded(runner: Runner, base: tuple[str, str, str],
+                       idents: list[tuple[str, str, int]], results: list[tuple[Any, ...]]
+                       ) -> list[tuple[str, str, int]]:
     """Every scene identity the file is assembled from: for each scene the chain discarded,
     the next index of its split and layout, in up to REPLACE_ROUNDS rounds, so that a split
     holds the scenes its recipe asks for (keyed by identity, like every scene: the same
@@ -103,7 +105,7 @@ def _replace_discarded(runner: Runner, base: tuple[str, str, str], work: Path,
     nxt: dict[tuple[str, str], int] = {}
     for split, kind, index in idents:
         nxt[(split, kind)] = max(nxt.get((split, kind), 0), index + 1)
-    todo = [k for k in idents if _discarded(work, k)]
+    todo = [k for k, r in zip(idents, results, strict=True) if r[4]]
     for _ in range(REPLACE_ROUNDS):
         if not todo:
             break
@@ -111,20 +113,11 @@ def _replace_discarded(runner: Runner, base: tuple[str, str, str], work: Path,
         for split, kind, _index in todo:
             extra.append((split, kind, nxt[(split, kind)]))
             nxt[(split, kind)] += 1
-        runner.map(scene_job, [(*base, scene_id(*k)) for k in extra], "replacement scenes")
+        again = runner.map(scene_job, [(*base, scene_id(*k)) for k in extra],
+                           "replacement scenes")
         done += extra
-        todo = [k for k in extra if _discarded(work, k)]
+        todo = [k for k, r in zip(extra, again, strict=True) if r[4]]
     return sorted(done, key=lambda k: (_ORDER[k[0]], _ORDER[k[1]], k[2]))
-
-
-def _discarded(work: Path, ident: tuple[str, str, int]) -> bool:
-    return bool(str(load_job(scene_file(work, *ident))["discarded"]))
-
-
-def _scene_points() -> int:
-    from grasp_bench.data.schema import SCENE_POINTS
-
-    return SCENE_POINTS
 
 
 def _object_names(catalogue: Catalogue, splits: set[str]) -> list[str]:
@@ -133,13 +126,10 @@ def _object_names(catalogue: Catalogue, splits: set[str]) -> list[str]:
     return sorted(pool, key=lambda n: (catalogue.entry(n).class_id, n))
 
 
-def assemble_scenes(catalogue: Catalogue, work: Path, cfg: SceneGenerateConfig,
-                    idents: list[tuple[str, str, int]], names: list[str]
-                    ) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, Any]]:
+def assemble_scenes(catalogue: Catalogue, work: Path, idents: list[tuple[str, str, int]],
+                    names: list[str]) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, Any]]:
     """The finished scene jobs, in identity order, as the clutter layout's arrays, and a
     summary of what they hold."""
-    from grasp_bench.data.schema import SCENE_GROUPS
-
     cols = empty_columns(SCENE_GROUPS)
     add_objects(cols, catalogue, names)
     obj_id = {n: k for k, n in enumerate(names)}

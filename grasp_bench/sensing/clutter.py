@@ -92,12 +92,6 @@ class ClutterScene:
     settle_time: float
 
 
-def _lowest(catalogue: Catalogue, name: str, rot: np.ndarray) -> float:
-    """The lowest z of the object's convex hull turned by ``rot`` (its frame at the origin)."""
-    hull = np.asarray(catalogue.mesh(name).convex_hull.vertices, dtype=np.float64)
-    return float((hull @ rot.T)[:, 2].min())
-
-
 def _add(sim: Simulator, catalogue: Catalogue, name: str, position: np.ndarray,
          q: np.ndarray) -> int:
     from grasp_bench.objects.mass import mesh_inertia
