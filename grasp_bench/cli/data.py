@@ -94,8 +94,8 @@ def _generate_scenes(preset: str, out_dir: Path, catalogue_dir: Path | None, run
                f"{summary['objects_best_held']} of {summary['objects_verified']} objects; "
                f"{summary['wall_s']} s")
     if summary["discarded"]:
-        click.echo(f"  {len(summary['discarded'])} scenes left out (their capture was "
-                   "discarded; see --json)")
+        click.echo(f"  {len(summary['discarded'])} scene captures discarded, each replaced by "
+                   "the next scene of its split (see --json)")
     if summary.get("published") is not None:
         click.echo(f"  {summary['published_line']}")
 
