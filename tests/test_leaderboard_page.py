@@ -181,7 +181,10 @@ def test_the_tables_fit_a_laptop_screen_and_reported_rows_are_one_line(board):
     assert len(tables) == len(seen["tables"])
     for t, table in zip(seen["tables"], tables, strict=True):
         assert t["right"] <= seen["viewport"], t
-        assert t["before"] == main  # the deciding columns first, the rest behind the switch
+        # The table's deciding columns first (a loop table's are its own), the rest behind
+        # the switch.
+        assert t["before"] == [c.label for c in table.columns if c.main]
+        assert t["before"][0] == "model" and t["before"][-2:] == ["seeds", "entry"]
         # The switch shows the table's own metrics: those its rows have.
         assert t["after"] == [c.label for c in table.columns]
         assert set(t["after"]) <= {c.label for c in columns}

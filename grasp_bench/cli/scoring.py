@@ -156,6 +156,8 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
     from grasp_bench.scoring.compare import compare, compare_table
     from grasp_bench.scoring.evaluate import Evaluator
 
+    if _loop_results(a, b, out, as_json):
+        return
     scores = []
     runner = Runner(workers)
     try:
@@ -188,6 +190,36 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
         click.echo(compare_table(result))
     if out is not None:
         write_atomic(out, json.dumps(result, indent=1))
+
+
+def _loop_results(a: Path, b: Path, out: Path | None, as_json: bool) -> bool:
+    """Compare two loop results (`declutter --out FILE`) round by round, when A and B are;
+    False when neither is."""
+    from grasp_bench.files import write_atomic
+    from grasp_bench.loop.runner import FORMAT, read_result
+    from grasp_bench.scoring.loop_scoring import compare_loops, compare_loops_table
+
+    def is_loop(path: Path) -> bool:
+        try:
+            with open(path, "rb") as f:
+                return FORMAT.encode() in f.read(256)
+        except OSError:
+            return False
+
+    loops = [is_loop(p) for p in (a, b)]
+    if not any(loops):
+        return False
+    if not all(loops):
+        raise GraspBenchError("one of A and B is a loop result and the other is not; compare "
+                              "two `grasp-bench declutter` results")
+    result = compare_loops(read_result(a), read_result(b))
+    if as_json:
+        echo_json(result)
+    else:
+        click.echo(compare_loops_table(result))
+    if out is not None:
+        write_atomic(out, json.dumps(result, indent=1))
+    return True
 
 
 @main.group("leaderboard", cls=Group, invoke_without_command=True)

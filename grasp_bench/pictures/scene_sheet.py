@@ -33,6 +33,7 @@ class ScenePanel:
     instance: np.ndarray
     grasps: Sequence[tuple[np.ndarray, np.ndarray, float, int]]
     title: str
+    grasps_title: str = "best kept grasp of each object"
 
 
 def instance_colours(instance: np.ndarray) -> np.ndarray:
@@ -104,7 +105,7 @@ def scene_sheet(panels: Sequence[ScenePanel], out: str | os.PathLike[str],
             ax3.set_box_aspect((1, 1, 0.5))
             ax3.view_init(elev=40, azim=-80)
             ax3.set_axis_off()
-            ax3.set_title("best kept grasp of each object" if with_grasps
-                          else "cloud by instance", fontsize=8)
+            ax3.set_title(panel.grasps_title if with_grasps else "cloud by instance",
+                          fontsize=8)
     fig.tight_layout()
     return save_figure(fig, out)

@@ -39,6 +39,11 @@ METRICS: tuple[tuple[str, str, bool], ...] = (
     ("physics_success", "physics success", True),
     ("robust_success", "robust success", True),
     ("classification", "classification", True),
+    # In the loop (scoring/loop_scoring.py): successes / attempts, and the share of the
+    # objects (declutter) or of the targets (target) lifted.
+    ("grasp_success", "grasp success", True),
+    ("declutter_rate", "declutter rate", True),
+    ("target_rate", "target rate", True),
     ("fitness_accuracy", "fitness acc.", True),
     ("fitness_skill", "fitness skill", False),
     ("fitness_auc", "fitness AUC", False),
@@ -54,7 +59,12 @@ METRICS: tuple[tuple[str, str, bool], ...] = (
 )
 
 #: The metrics the page shows before its switch is turned (the rest are one click away).
-DECIDING = ("physics_success", "robust_success", "classification")
+DECIDING = ("physics_success", "robust_success", "classification", "grasp_success",
+            "declutter_rate", "target_rate")
+
+#: The tables of the loop: one per task and layout (split), of the protocol's runs.
+LOOP_DATASET = "grasp_bench-loop"
+LOOP_SPLITS = ("declutter-pile", "declutter-packed", "target-pile", "target-packed")
 
 #: Which end of each metric is better (for the first click on its heading).
 LOWER_IS_BETTER = frozenset({"rotation_error_deg", "knocked"})
@@ -62,9 +72,11 @@ LOWER_IS_BETTER = frozenset({"rotation_error_deg", "knocked"})
 #: The reference rows every table carries (scoring/references.py), in the order shown.
 REFERENCE_MODELS = ("oracle", "heuristic", "constant", "random")
 
-#: What make_entry needs of each score dict.
+#: What make_entry needs of each score dict (a loop result: of each run).
 _SCORE_KEYS = ("model", "dataset", "dataset_content_hash", "split", "clouds",
                "predictions_sha256", "classification", "fitness_accuracy", "physics_success")
+_LOOP_KEYS = ("model", "dataset", "dataset_content_hash", "split", "clouds",
+              "predictions_sha256", "grasp_success")
 _HEX64 = re.compile(r"^[0-9a-f]{64}$")
 _REQUIRED = {"model": str, "dataset": str, "split": str, "metrics": dict, "reported": bool}
 _MEASURED = {"content_hash": str, "seeds": list, "parameters": int, "predictions_sha256": list,
@@ -106,11 +118,15 @@ def make_entry(scores: Sequence[dict[str, Any]], *, seeds: Sequence[int], parame
 
     if not scores:
         raise SchemaError("no scores given; pass one score JSON per training seed")
+    loop = all(isinstance(s, dict) and s.get("format") == "grasp_bench-loop-result"
+               for s in scores)
     for k, s in enumerate(scores):
-        missing = [key for key in _SCORE_KEYS if not isinstance(s, dict) or key not in s]
+        need = _LOOP_KEYS if loop else _SCORE_KEYS
+        missing = [key for key in need if not isinstance(s, dict) or key not in s]
         if missing:
             raise SchemaError(f"score {k + 1} is not a `grasp-bench score --json` result "
-                              f"(no {missing[0]!r}); score the predictions again")
+                              f"or a loop result (no {missing[0]!r}); score the predictions "
+                              "again")
     if len(scores) != len(seeds) or len(set(seeds)) != len(seeds):
         raise SchemaError(f"{len(scores)} scores for seeds {list(seeds)}: give one distinct "
                           "seed per score")
@@ -137,6 +153,10 @@ def make_entry(scores: Sequence[dict[str, Any]], *, seeds: Sequence[int], parame
                                     for b in (0, 1)]
         if len(known) > 1:
             metrics[key].update(seed_fields(known, intervals))
+        stds = [s[key].get("seed_std") for s in scores if isinstance(s.get(key), dict)]
+        if loop and stds and all(isinstance(v, int | float) for v in stds):
+            # The spread over the protocol's seeds (each a fresh set of rounds), as VGN's.
+            metrics[key]["protocol_std"] = round(sum(stds) / len(stds), 4)
     entry = {
         "model": first["model"], "preset": preset, "dataset": first["dataset"],
         "content_hash": first["dataset_content_hash"], "split": first["split"],
@@ -168,8 +188,9 @@ def validate_entry(entry: Any, where: str = "entry") -> None:
     if version is None:
         raise SchemaError(f"{where}: dataset must be NAME@MAJOR.MINOR.PATCH, not "
                           f"{entry['dataset']!r}")
-    if entry["split"] not in ("train", "test", "novel"):
-        raise SchemaError(f"{where}: split must be train, test or novel")
+    if entry["split"] not in ("train", "test", "novel", *LOOP_SPLITS):
+        raise SchemaError(f"{where}: split must be train, test or novel (or a loop table's: "
+                          f"{', '.join(LOOP_SPLITS)})")
     unknown = set(entry["metrics"]) - {k for k, _, _ in METRICS}
     if unknown:
         raise SchemaError(f"{where}: unknown metrics {sorted(unknown)}")
@@ -257,6 +278,8 @@ def cell_parts(metric: dict[str, Any], rate: bool) -> tuple[str, str | None, str
     scale, unit, digits = (100.0, " %", 1) if rate else (1.0, "", 2)
     sd = (f"± {scale * metric['std']:.{digits}f}"
           if metric.get("std") is not None and (metric.get("n") or 1) > 1 else None)
+    if sd is None and isinstance(metric.get("protocol_std"), int | float):
+        sd = f"± {scale * metric['protocol_std']:.{digits}f}"
     ci = metric.get("ci95")
     interval = f"[{scale * ci[0]:.{digits}f}, {scale * ci[1]:.{digits}f}]" if ci else None
     return f"{scale * metric['mean']:.{digits}f}{unit}", sd, interval
@@ -285,7 +308,9 @@ def groups(entries: list[tuple[Path, dict[str, Any]]]
 
     def key(item: tuple[Path, dict[str, Any]]) -> tuple[int, float, float, str]:
         e = item[1]
-        robust, nominal = e["metrics"].get("robust_success"), e["metrics"].get("physics_success")
+        m = e["metrics"]
+        robust = m.get("robust_success") or m.get("declutter_rate") or m.get("target_rate")
+        nominal = headline_metric(e)
         ref = (REFERENCE_MODELS.index(e["model"]) + 1) if e.get("reference") else 0
         return (ref, -(robust["mean"] if robust else -1.0),
                 -(nominal["mean"] if nominal else -1.0), item[0].name)
@@ -310,21 +335,45 @@ def groups(entries: list[tuple[Path, dict[str, Any]]]
     return out
 
 
+def headline_metric(e: dict[str, Any]) -> dict[str, Any] | None:
+    """The metric a row's seeds are judged on: physics success, or a loop's grasp success."""
+    m = e["metrics"]
+    return m.get("physics_success") or m.get("grasp_success")  # type: ignore[no-any-return]
+
+
 def provenance(dataset: str, rows: list[tuple[Path, dict[str, Any]]]) -> str:
     """Whether a table's dataset can be made again: its content hash against the one the
-    shipped registry publishes for that version ('' for the thesis' reported rows)."""
+    shipped registry publishes for that version ('' for the thesis' reported rows); for a
+    loop table, its protocol hash against the shipped preset's."""
     from grasp_bench.publishing.registry import load_registry
 
     hashes = {e["content_hash"] for _, e in rows if not e["reported"]}
     if not hashes:
         return ""
     name, _, version = dataset.partition("@")
+    if name == LOOP_DATASET:
+        return _loop_provenance(version, rows[0][1]["split"], hashes)
     entry = load_registry().entry(name, version)
     if entry is not None and entry.content_hash and hashes == {entry.content_hash}:
         return f"reproducible: `{entry.regenerate}` makes these bits on any x86-64 machine"
     return ("not reproducible: no published version has this content hash (made before "
             "grasp_bench pinned numpy's and OpenBLAS' CPU-dependent code, on a machine that "
             "rounded differently); kept as the record of what was measured")
+
+
+def _loop_provenance(version: str, split: str, hashes: set[str]) -> str:
+    from dataclasses import replace
+
+    from grasp_bench.loop.protocol import load_loop_config
+
+    task, _, layout = split.partition("-")
+    cfg = load_loop_config("default")
+    shipped = replace(cfg, task=task, kind=layout)
+    if version == cfg.version and hashes == {shipped.protocol_hash()}:
+        return (f"reproducible: `grasp-bench declutter POLICY --task {task} --scenes {layout}` "
+                "plays these rounds bit for bit on any x86-64 machine")
+    return ("not the shipped protocol: its constants differ from the loop-default preset's "
+            "(see each entry's command)")
 
 
 def kind(entry: dict[str, Any]) -> str:
@@ -352,7 +401,13 @@ INTRO = ("Generated by `grasp-bench leaderboard` from `leaderboard/entries/*.jso
          "(`grasp-bench reference`): oracle (the labels), heuristic (a top-down rule), "
          "constant and random. Rows marked reported are the GraspCaps thesis' own numbers on "
          "its own Gazebo data (success judged by a person, 10 trials a class): a reference, "
-         "not a bit-for-bit comparable result.")
+         "not a bit-for-bit comparable result. Loop tables (`grasp-bench declutter`, "
+         "docs/stages/loop.md): grasp success is successes / attempts and the declutter "
+         "(target) rate the share of the objects (targets) lifted, pooled over every round of "
+         "the protocol's seeds with the 95 % interval over rounds in brackets; ± is the "
+         "standard deviation over the protocol's seeds for a single run, over training seeds "
+         "where a model has several. Their reported rows are VGN's, GIGA's and Edge Grasp "
+         "Network's published figures on their own object sets and simulators.")
 #: The page's first line, above the introduction it folds away.
 LEDE = ("Generated by `grasp-bench leaderboard` from `leaderboard/entries/*.json`. Physics "
         "and robust success decide: the top grasp held in pybullet at its pose, and under "
@@ -366,7 +421,7 @@ _HEAD = (["model"] + [lbl for k, lbl, _ in METRICS if k in DECIDING] + ["seeds",
 def seeds_text(e: dict[str, Any]) -> str:
     """A measured entry's seeds cell: the count, the range of physics success over the seeds
     and "seeds disagree" where two seeds' intervals do not overlap (spread.py)."""
-    physics = e["metrics"].get("physics_success")
+    physics = headline_metric(e)
     spread = spread_text(physics, rate=True)
     text = str(len(e["seeds"])) + (f" ({spread})" if spread else "")
     return text + (", seeds disagree" if disagree(physics) else "")
@@ -385,11 +440,14 @@ def _row(path: Path, e: dict[str, Any]) -> list[str]:
 def shown(rows: list[tuple[Path, dict[str, Any]]]) -> list[bool]:
     """Which cells of _HEAD a table shows: every column but the metrics behind the switch
     that none of its rows has (a clutter table has no classification; a single-object
-    table no pile success)."""
+    table no pile success); a loop table its own deciding figures, not physics success."""
     has = {k for _, e in rows for k, v in e["metrics"].items() if v is not None}
     rest = [k in has for k, _, _ in _REST]
-    n_deciding = sum(k in DECIDING for k, _, _ in METRICS)
-    return [True] * (1 + n_deciding + 2) + rest + [True, True]
+    # A loop table shows the loop's figures it has; any other the first three, always.
+    loop = any(e["split"] in LOOP_SPLITS for _, e in rows)
+    deciding = [(k in has) if loop else k in DECIDING[:3] for k, _, _ in METRICS
+                if k in DECIDING]
+    return [True, *deciding, True, True, *rest, True, True]
 
 
 def markdown(tables: list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]) -> str:
@@ -453,7 +511,7 @@ def _seeds_cell(e: dict[str, Any], n: int) -> Cell:
     (the cell stays narrow enough for a laptop's screen)."""
     if e["reported"]:
         return Cell("reported", str(n))
-    physics = e["metrics"].get("physics_success")
+    physics = headline_metric(e)
     spread = spread_text(physics, rate=True)
     return Cell(str(n) + (f" ({spread})" if spread else ""), str(n),
                 interval="seeds disagree" if disagree(physics) else None)
@@ -538,7 +596,7 @@ def headline(entries_dir: str | Path, dataset: str = "grasp_bench-thesis", split
     spec = _newest(entries, dataset, split)
     mine = [(p, e) for p, e in entries
             if not e["reported"] and (e["dataset"], e["split"]) == (spec, split)]
-    shown = [(k, lbl, r) for k, lbl, r in METRICS if k in DECIDING]
+    shown = [(k, lbl, r) for k, lbl, r in METRICS if k in DECIDING[:3]]
     md = ["| model | seeds | " + " | ".join(lbl for _, lbl, _ in shown) + " |",
           "|---|---|" + "---|" * len(shown)]
     clouds = set()

@@ -250,14 +250,34 @@ def build_scene(catalogue: Catalogue, names: list[str] | tuple[str, ...], kind: 
             bodies, placed = _pile(sim, catalogue, names, cfg, rng), names
         else:
             bodies, placed, left_out = _packed(sim, catalogue, names, cfg, rng)
-        rest = settle(sim, bodies, cfg.settle_time)
-        poses = [sim.object_pose(b) for b in bodies]
-        coms = [np.asarray(sim.p.getBasePositionAndOrientation(b, physicsClientId=sim.client)[0])
-                for b in bodies]
+        return _settled(sim, bodies, kind, placed, [(n, "no room") for n in left_out], cfg)
+
+
+def resettle(catalogue: Catalogue, scene: ClutterScene, names: list[str] | tuple[str, ...],
+             poses: np.ndarray, cfg: ClutterConfig) -> ClutterScene:
+    """``scene`` after a grasp: ``names`` at ``poses`` (n, 4, 4; where the trial left them, at
+    rest or not) set down at rest in a fresh world and settled again, objects whose centre
+    left the workspace removed ("outside"); the removals so far are kept."""
+    from grasp_bench.simulation.physics import Simulator
+
+    with Simulator(cfg.time_step) as sim:
+        bodies = [_add(sim, catalogue, n, p[:3, 3], matrix_to_quat(p[:3, :3]))
+                  for n, p in zip(names, poses, strict=True)]
+        return _settled(sim, bodies, scene.kind, list(names), list(scene.removed), cfg)
+
+
+def _settled(sim: Simulator, bodies: list[int], kind: str, placed: list[str],
+             removed: list[tuple[str, str]], cfg: ClutterConfig) -> ClutterScene:
+    """Settle ``bodies`` (the objects ``placed``) and make the scene of those that stayed in
+    the workspace, the others added to ``removed`` as "outside"."""
+    rest = settle(sim, bodies, cfg.settle_time)
+    poses = [sim.object_pose(b) for b in bodies]
+    coms = [np.asarray(sim.p.getBasePositionAndOrientation(b, physicsClientId=sim.client)[0])
+            for b in bodies]
     lo, hi = cfg.bounds()
     keep_names: list[str] = []
     keep_poses: list[np.ndarray] = []
-    removed = [(name, "no room") for name in left_out]
+    removed = list(removed)
     for name, pose, com in zip(placed, poses, coms, strict=True):
         inside = bool(np.all(com[:2] >= lo) and np.all(com[:2] <= hi) and com[2] > 0.0)
         if inside:

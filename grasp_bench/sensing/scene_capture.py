@@ -138,7 +138,8 @@ def process_scene(raw: np.ndarray, raw_instance: np.ndarray, n_objects: int,
     else:
         # Short of n_points: every point once, and a random few twice (the count is chosen so
         # that this is rare: docs/stages/clutter.md#point-count).
-        extra = np.sort(rng.choice(len(pts), prep.n_points - len(pts), replace=False))
+        short = prep.n_points - len(pts)
+        extra = np.sort(rng.choice(len(pts), short, replace=short > len(pts)))
         rows = np.sort(np.concatenate([np.arange(len(pts)), extra]))
     pts, inst = pts[rows], inst[rows]
     normals = estimate_normals(pts, prep.normal_neighbours, camera_position)
@@ -158,6 +159,15 @@ def capture_scene(catalogue: Catalogue, names: list[str] | tuple[str, ...], kind
     t0 = time.perf_counter()
     scene = build_scene(catalogue, names, kind, cfg.clutter, scene_rng)
     t["settle"] = time.perf_counter() - t0
+    return capture_layout(catalogue, scene, cfg, sensor_rng, prep_rng, t)
+
+
+def capture_layout(catalogue: Catalogue, scene: ClutterScene, cfg: SceneCaptureConfig,
+                   sensor_rng: np.random.Generator, prep_rng: np.random.Generator,
+                   timings: dict[str, float] | None = None) -> SceneCapture:
+    """Render a settled ``scene`` as it lies, with sensor noise, and preprocess the cloud
+    (capture_scene's second half; the loop of protocols/ sees each new layout through it)."""
+    t = dict(timings or {})
     pose = camera_pose(cfg.camera)
     t0 = time.perf_counter()
     lo, hi = cfg.clutter.bounds()

@@ -13,7 +13,7 @@ whose centre of mass moved more than ``DISTURBED`` metres.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -46,13 +46,15 @@ class SceneTrial:
     """Outcome of one grasp in a scene: which object it was aimed at (``grasped``, an index
     into the scene's objects), whether that one was lifted and held, how high it rose, how
     many others it moved, and why it was not simulated (``infeasible``: "", "table" or
-    "start", as grasp_trial)."""
+    "start", as grasp_trial). ``poses`` (n, 4, 4): every object's pose at the end, held
+    or lying (the scene's own where it was not simulated), for the loop's next layout."""
 
     success: bool
     grasped: int
     lift: float
     disturbed: int
     infeasible: str = ""
+    poses: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 class SceneModel:
@@ -112,7 +114,7 @@ def scene_trial(scene: SceneModel, position: np.ndarray,
     why = infeasible_reason(plan_model, eye, pos, quat, float(width), open_w, g,
                             cfg.table_tolerance)
     if why:
-        return SceneTrial(False, grasped, 0.0, 0, why)
+        return SceneTrial(False, grasped, 0.0, 0, why, scene.poses.copy())
     plan = plan_trial(plan_model, eye, pos, quat, float(width), open_w, g, cfg)
     rig = TrialRig(scene.models[grasped], plan, g, cfg, float(cfg.time_step))
     rig.place_object(scene.poses[grasped])
@@ -129,7 +131,9 @@ def scene_trial(scene: SceneModel, position: np.ndarray,
     held = bool(lift >= cfg.min_lift and left and right)
     if target is not None and grasped != target:
         held = False
-    return SceneTrial(held, grasped, float(lift), int(moved))
+    bodies = {**others, grasped: rig.obj}
+    poses = np.stack([rig.sim.object_pose(bodies[i]) for i in range(len(scene.models))])
+    return SceneTrial(held, grasped, float(lift), int(moved), "", poses)
 
 
 def robust_scene_trial(scene: SceneModel, position: np.ndarray, quaternion: np.ndarray,
