@@ -35,6 +35,7 @@ from grasp_bench.images import save_figure
 from grasp_bench.labelling.fitness import FitnessConfig, centre_factor
 from grasp_bench.labelling.starts import WIDTH_MARGIN
 from grasp_bench.logs import progress
+from grasp_bench.loop.policy import Grasps, Observation, Policy
 from grasp_bench.scoring.evaluate import Evaluator, ScoreConfig, score_json, score_table
 from grasp_bench.scoring.metrics import symmetric_angle
 from grasp_bench.scoring.references import REFERENCES, reference_predictions
@@ -53,6 +54,8 @@ __all__ = [  # noqa: RUF022 (grouped by what a model does, not sorted)
     # Scoring: the evaluator, its physics settings and output, the reference predictions.
     "REFERENCES", "Evaluator", "ScoreConfig", "reference_predictions", "score_json",
     "score_table", "symmetric_angle",
+    # A policy in the loop (grasp-bench declutter): a capture in, ranked grasps out.
+    "Grasps", "Observation", "Policy",
     # The gripper the scorer executes grasps with: its stroke, boxes and trial settings.
     "MAX_WIDTH", "GraspTrialConfig", "GripperConfig", "box_corners", "gripper_boxes",
     "world_boxes",

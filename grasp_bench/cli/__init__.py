@@ -9,8 +9,16 @@ importing each module registers its commands on ``main``.
 
 from __future__ import annotations
 
-from grasp_bench.cli import data, labelling, loop, objects, publishing, scoring, sensing
+from grasp_bench.cli import (
+    data,
+    labelling,
+    loop,
+    objects,
+    publishing,
+    scoring,
+    sensing,
+)
 from grasp_bench.cli.base import EXIT_USER_ERROR, main
 
-__all__ = ["EXIT_USER_ERROR", "data", "labelling", "loop", "main", "objects", "publishing", "scoring",
-           "sensing"]
+__all__ = ["EXIT_USER_ERROR", "data", "labelling", "loop", "main", "objects", "publishing",
+           "scoring", "sensing"]

@@ -5,13 +5,22 @@ from __future__ import annotations
 import dataclasses
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import click
 
 from grasp_bench.cli.base import echo_json, main
-from grasp_bench.cli.options import catalogue_option, json_option, out_file, preset_option, \
-    workers_option
+from grasp_bench.cli.options import (
+    catalogue_option,
+    json_option,
+    out_file,
+    preset_option,
+    workers_option,
+)
 from grasp_bench.errors import GraspBenchError
+
+if TYPE_CHECKING:
+    from grasp_bench.loop.protocol import LoopConfig
 
 
 def _seeds(text: str | None) -> tuple[int, ...] | None:
@@ -77,7 +86,7 @@ def declutter_cmd(policy: str, task: str | None, kind: str | None, preset: str,
     from grasp_bench.scoring.loop_scoring import loop_table
 
     cfg = load_loop_config(preset)
-    changes = {k: v for k, v in (("task", task), ("kind", kind), ("rounds", rounds),
+    changes: dict[str, Any] = {k: v for k, v in (("task", task), ("kind", kind), ("rounds", rounds),
                                  ("objects", objects), ("seeds", _seeds(seeds_text)))
                if v is not None}
     try:
@@ -99,7 +108,7 @@ def declutter_cmd(policy: str, task: str | None, kind: str | None, preset: str,
         click.echo(f"wrote {out}" + (f" and {sheet}" if sheet else ""))
 
 
-def _sheet(policy: str, options: dict[str, str], cfg: object, catalogue_dir: Path | None,
+def _sheet(policy: str, options: dict[str, str], cfg: LoopConfig, catalogue_dir: Path | None,
            sheet: Path) -> None:
     from grasp_bench.loop.policy import load_policy
     from grasp_bench.loop.protocol import RoundState, run_round
@@ -107,7 +116,6 @@ def _sheet(policy: str, options: dict[str, str], cfg: object, catalogue_dir: Pat
     from grasp_bench.pictures.loop_sheet import round_sheet
 
     record = RoundState()
-    seed = cfg.seeds[0]  # type: ignore[attr-defined]
-    result = run_round(Catalogue.load(catalogue_dir), load_policy(policy, options), cfg, seed,
-                       0, record=record)  # type: ignore[arg-type]
+    result = run_round(Catalogue.load(catalogue_dir), load_policy(policy, options), cfg,
+                       cfg.seeds[0], 0, record=record)
     round_sheet(record, result, sheet)

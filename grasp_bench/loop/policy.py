@@ -152,7 +152,7 @@ def _factory(spec: str) -> Callable[..., Any]:
 
     found = {ep.name: ep for ep in entry_points(group=POLICY_GROUP)}
     if spec in found:
-        return found[spec].load()  # type: ignore[no-any-return]
+        return found[spec].load()
     module, colon, attr = spec.partition(":")
     if colon and os.getcwd() not in sys.path:
         sys.path.insert(0, os.getcwd())  # MODULE:FACTORY is looked for where the command runs
@@ -167,4 +167,4 @@ def _factory(spec: str) -> Callable[..., Any]:
                           "run from the folder that holds the module") from None
     if not callable(obj):
         raise ConfigError(f"policy {spec!r} is not a factory (a callable)")
-    return obj  # type: ignore[no-any-return]
+    return obj

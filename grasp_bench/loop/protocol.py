@@ -192,9 +192,9 @@ def run_round(catalogue: Catalogue, policy: Any, cfg: LoopConfig, seed: int, ind
         obs = Observation(cloud.points, cloud.normals, cap.camera_pose, (lo, hi), target, a,
                           int(pol.generate_state(1)[0]))
         model = SceneModel(catalogue, scene.names, scene.poses)
-        grasps = _ask(policy, obs, privileged, lambda: Truth(
-            scene.names, scene.poses, np.array([classes[n] for n in scene.names]),
-            cloud.instance, model, cfg.gripper, cfg.trial))
+        truth = Truth(scene.names, scene.poses, np.array([classes[n] for n in scene.names]),
+                      cloud.instance, model, cfg.gripper, cfg.trial) if privileged else None
+        grasps = _ask(policy, obs, truth)
         if record is not None:
             record.captures.append(cap)
         if len(grasps) == 0:
@@ -247,10 +247,11 @@ def run_round(catalogue: Catalogue, policy: Any, cfg: LoopConfig, seed: int, ind
             "left": list(scene.names)}
 
 
-def _ask(policy: Any, obs: Observation, privileged: bool, truth: Any) -> Grasps:
-    """The policy's answer, checked; a policy that fails is one line naming it."""
+def _ask(policy: Any, obs: Observation, truth: Truth | None) -> Grasps:
+    """The policy's answer (a privileged one sees ``truth`` too), checked; a policy that
+    fails is one line naming it."""
     try:
-        out = policy(obs, truth()) if privileged else policy(obs)
+        out = policy(obs) if truth is None else policy(obs, truth)
     except GraspBenchError:
         raise
     except Exception as exc:  # a user's policy: say which and why, not a traceback

@@ -5,9 +5,9 @@
   annealer (labelling/), against the true meshes of the whole scene as it lies now; its
   collision-free grasps taken best fitness first, object by object from the highest down,
   then the rule's grasps, and up to ``candidates`` of them executed in physics on the true
-  scene (the trial the loop runs); the first that lifted its object is ranked first. The ceiling: with no execution error the
-  loop's execution is that same trial. An object that has not moved keeps its labels (in its
-  own frame) for the round's next attempts.
+  scene (the trial the loop runs); the first that lifted its object is ranked first. The
+  ceiling: with no execution error the loop's execution is that same trial. An object that
+  has not moved keeps its labels (in its own frame) for the round's next attempts.
 - ``heuristic`` (the rule): scoring/scene_references.heuristic_grasps, the clutter rule of
   the single-shot table (top-down on the highest cluster that fits the stroke), class-blind.
 - ``constant``: scoring/scene_references' constant grasp, every time.
@@ -118,18 +118,20 @@ class OraclePolicy:
                     collision = CollisionScene(truth.model.vertices, truth.model.faces)
                 hit = self._labels(obs, inst, i, pose, collision)
                 self._cache[name] = hit
-            _, local_pos, local_rot, width, _ = hit
+            _, local_pos, local_rot, widths, _ = hit
             world_pos = local_pos @ pose[:3, :3].T + pose[:3, 3]
             world_rot = np.einsum("ij,njk->nik", pose[:3, :3], local_rot)
-            per_object.append([(world_pos[k], _quat(world_rot[k]), float(width[k]))
-                               for k in range(len(width))])
-        order = [g for rank in range(max(map(len, per_object), default=0))
+            per_object.append([(world_pos[k], _quat(world_rot[k]), float(widths[k]))
+                               for k in range(len(widths))])
+        order: list[tuple[np.ndarray, np.ndarray, float]] = [
+            g for rank in range(max(map(len, per_object), default=0))
                  for obj in per_object if rank < len(obj) for g in [obj[rank]]]
         # Then the rule's grasps: the ceiling is never under the rule for want of a label.
         rule = HeuristicPolicy()(obs)
         order += [(rule.positions[k], rule.quaternions[k], float(rule.widths[k]))
                   for k in range(len(rule))]
-        lifted, rest = [], []
+        lifted: list[tuple[np.ndarray, np.ndarray, float]] = []
+        rest: list[tuple[np.ndarray, np.ndarray, float]] = []
         for k, (pos, quat, width) in enumerate(order):
             if k >= self.candidates:
                 rest.extend(order[k:])

@@ -56,13 +56,14 @@ def round_job(args: tuple[str, str, str, str, int, int]) -> dict[str, Any]:
     cfg = _CONFIGS[config_json]
     out = _job_file(Path(work_dir), cfg.kind, seed, index)
     if (done := finished(out)) is not None:
-        return json.loads(str(done["record"]))  # type: ignore[no-any-return]
+        return json.loads(str(done["record"]))
     if policy_json not in _POLICIES:
         spec = json.loads(policy_json)
         _POLICIES[policy_json] = load_policy(spec["policy"], spec["options"])
-    record = run_round(catalogue_at(cat_dir), _POLICIES[policy_json], cfg, seed, index)
-    save_job(out, {"record": np.asarray(canonical_json(record))})
-    return record
+    text = canonical_json(run_round(catalogue_at(cat_dir), _POLICIES[policy_json], cfg, seed,
+                                    index))
+    save_job(out, {"record": np.asarray(text)})
+    return json.loads(text)  # as a resumed round reads back
 
 
 def _config_from_json(text: str) -> LoopConfig:

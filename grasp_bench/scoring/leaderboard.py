@@ -338,7 +338,7 @@ def groups(entries: list[tuple[Path, dict[str, Any]]]
 def headline_metric(e: dict[str, Any]) -> dict[str, Any] | None:
     """The metric a row's seeds are judged on: physics success, or a loop's grasp success."""
     m = e["metrics"]
-    return m.get("physics_success") or m.get("grasp_success")  # type: ignore[no-any-return]
+    return m.get("physics_success") or m.get("grasp_success")
 
 
 def provenance(dataset: str, rows: list[tuple[Path, dict[str, Any]]]) -> str:

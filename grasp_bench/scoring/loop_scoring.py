@@ -76,7 +76,7 @@ def loop_table(result: dict[str, Any]) -> str:
     """A run's figures as text."""
     clear_key = "declutter_rate" if result["task"] == "declutter" else "target_rate"
     lines = [f"{result['model']} on {result['task']}, {result['kind']} "
-             f"({result['clouds']} rounds, seeds {result['config']['seeds']})"]
+             f"({result['clouds']} rounds, seeds {', '.join(map(str, result['config']['seeds']))})"]
     for key, label in (("grasp_success", "grasp success"),
                        (clear_key, clear_key.replace("_", " "))):
         m = result[key]
