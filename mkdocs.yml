@@ -62,6 +62,7 @@ nav:
       - Labelling: stages/labelling.md
       - Data: stages/data.md
       - Clutter scenes: stages/clutter.md
+      - In the loop: stages/loop.md
       - Scoring: stages/scoring.md
       - Baselines: stages/baselines.md
   - Reference:

@@ -18,10 +18,16 @@ def round_sheet(record: Any, result: dict[str, Any], out: str | os.PathLike[str]
     run_round record) as a PNG and return its path."""
     panels = []
     attempts = result["attempts"]
+    # An object keeps its colour over the round: its index among the objects at the start.
+    start = {n: i for i, n in enumerate(result["objects"])}
     for k, cap in enumerate(record.captures):
         cloud = cap.cloud
+        to_start = np.array([start.get(n, i) for i, n in enumerate(cap.scene.names)] + [-1])
         pts = cloud.points if cloud.points is not None else np.zeros((1, 3), np.float32)
         inst = cloud.instance if cloud.instance is not None else np.full(1, -1, np.int16)
+        inst = to_start[np.where(inst >= 0, inst, -1)]
+        ids = np.asarray(cap.render.mesh_id)
+        mesh_id = np.where(ids > 0, to_start[np.maximum(ids - 1, 0)] + 1, ids)
         grasp = record.grasps[k] if k < len(record.grasps) else None
         if k < len(attempts):
             a = attempts[k]
@@ -30,14 +36,13 @@ def round_sheet(record: Any, result: dict[str, Any], out: str | os.PathLike[str]
                 ("lifted the wrong object" if a["lifted"] else "failed"))
             title = f"attempt {k + 1}: {len(cap.scene.names)} on the table; {a['grasped']}: " \
                     f"{outcome}"
-            names = list(cap.scene.names)
-            who = names.index(a["grasped"]) if a["grasped"] in names else 0
+            who = start.get(a["grasped"], 0)
             grasps = [(grasp[0], grasp[1], grasp[2], who)] if grasp is not None else []
             gtitle = "the grasp executed"
         else:
             title = (f"after {len(attempts)} attempts: {len(cap.scene.names)} left "
                      f"(round ended: {result['end']})")
             grasps, gtitle = [], "left on the table"
-        panels.append(ScenePanel(cap.render.cos_incidence, cap.render.mesh_id, pts, inst,
+        panels.append(ScenePanel(cap.render.cos_incidence, mesh_id, pts, inst,
                                  grasps, title, gtitle))
     return scene_sheet(panels, out, gripper)
