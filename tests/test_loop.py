@@ -295,6 +295,14 @@ def test_the_command_plays_compares_and_enters(tmp_path, monkeypatch):
     Path("score.json").write_text(json.dumps({"model": "x", "per_cloud": []}))
     r = _cli("compare", "rule.json", "score.json")
     assert r.exit_code == 2 and "loop result" in r.output
+    tampered = json.loads(Path("rule.json").read_text())
+    tampered["rounds"][0]["successes"] += 5
+    Path("tampered.json").write_text(json.dumps(tampered))
+    r = _cli("compare", "tampered.json", "rule.json")
+    assert r.exit_code == 2 and "round 0 is malformed" in r.output
+    Path("a-file").write_text("")
+    r = _cli("declutter", "heuristic", *common, "--out", "a-file/x.json")
+    assert r.exit_code == 2 and "cannot make the run's work folder" in r.output
     # an entry of a loop run, on a loop table that says how to play it again
     entry = make_entry([json.loads(Path("rule.json").read_text())], seeds=[0], parameters=0,
                        command="grasp-bench declutter heuristic --scenes packed")

@@ -134,7 +134,11 @@ def _claim(work: Path, config_json: str, policy_json: str) -> None:
             raise GraspBenchError(f"{work} holds another run (another policy or protocol); "
                                   "remove it or give another --out")
         return
-    (work / "jobs").mkdir(parents=True, exist_ok=True)
+    try:
+        (work / "jobs").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise GraspBenchError(f"cannot make the run's work folder {work} ({exc.strerror}); give "
+                              "an --out FILE in a folder you can write") from None
     write_atomic(marker, body)
 
 
@@ -154,9 +158,30 @@ def read_result(path: str | Path) -> dict[str, Any]:
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise GraspBenchError(f"{path}: not a loop result (no format {FORMAT!r}); make one "
                               "with `grasp-bench declutter POLICY --out FILE`")
-    if not isinstance(data.get("rounds"), list):
+    if not isinstance(data.get("rounds"), list) or not data["rounds"]:
         raise GraspBenchError(f"{path}: a loop result without its rounds; run it again")
+    for key, kind in (("model", str), ("task", str), ("kind", str), ("protocol_hash", str)):
+        if not isinstance(data.get(key), kind):
+            raise GraspBenchError(f"{path}: a loop result without a {key!r}; run it again")
+    for i, r in enumerate(data["rounds"]):
+        if not _round_ok(r):
+            raise GraspBenchError(f"{path}: round {i} is malformed (it needs seed, round, "
+                                  "successes, targets, end and attempts with success and fell); "
+                                  "run it again")
     return data
+
+
+def _round_ok(r: Any) -> bool:
+    def count(v: Any) -> bool:
+        return isinstance(v, int) and not isinstance(v, bool) and v >= 0
+
+    return (isinstance(r, dict) and all(count(r.get(k)) for k in ("seed", "round", "successes",
+                                                                    "targets"))
+            and isinstance(r.get("end"), str) and isinstance(r.get("attempts"), list)
+            and all(isinstance(a, dict) and isinstance(a.get("success"), bool)
+                    and isinstance(a.get("fell"), list) for a in r["attempts"])
+            and r["successes"] == sum(a["success"] for a in r["attempts"])
+            and r["successes"] <= max(r["targets"], len(r["attempts"])))
 
 
 def _no_constant(name: str) -> float:

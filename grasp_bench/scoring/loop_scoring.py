@@ -117,8 +117,10 @@ def compare_loops(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
 
         diff = rates(ca) - rates(cb)
         lo, hi = np.percentile(diff, [2.5, 97.5])
-        out["metrics"][key] = {"a": a[key]["rate"], "b": b[key]["rate"],
-                               "diff": round(a[key]["rate"] - b[key]["rate"], 4),
+        # From the rounds, not the file's summary: what is compared is what was played.
+        ra, rb = (float(c["successes"].sum() / max(c[den].sum(), 1)) for c in (ca, cb))
+        out["metrics"][key] = {"a": round(ra, 4), "b": round(rb, 4),
+                               "diff": round(ra - rb, 4),
                                "ci95": [round(float(lo), 4), round(float(hi), 4)]}
     # Per round: who cleared more (declutter / target rate of the round).
     cleared_a = ca["successes"] / np.maximum(ca["objects"], 1)
