@@ -227,3 +227,23 @@ def test_a_noisy_scene_capture_keeps_its_instances(catalogue):
                          o3d.core.Tensor(np.asarray(f, dtype=np.uint32)))
         d = rc.compute_distance(o3d.core.Tensor(cloud.points[cloud.instance == i])).numpy()
         assert np.median(d) < 0.004, cap.scene.names[i]  # Kinect noise: a few mm
+
+
+def test_a_scene_is_set_down_again_where_a_grasp_left_it(catalogue, packed):
+    """resettle (the loop's next layout): objects left in the air come to rest on the table,
+    one pushed past the workspace's edge is removed, the earlier removals are kept."""
+    from grasp_bench.sensing.clutter import resettle
+
+    cfg = ClutterConfig()
+    poses = packed.poses.copy()
+    poses[0, 2, 3] += 0.05  # dropped from 5 cm up
+    lo, _ = cfg.bounds()
+    poses[1, :2, 3] = lo - 0.10  # off the workspace
+    after = resettle(catalogue, packed, packed.names, poses, cfg)
+    assert after.settled and packed.names[1] not in after.names
+    assert (packed.names[1], "outside") in after.removed
+    assert set(packed.removed) <= set(after.removed)
+    first = after.names.index(packed.names[0])
+    assert abs(after.poses[first, 2, 3] - packed.poses[0, 2, 3]) < 0.01  # back on the table
+    again = resettle(catalogue, packed, packed.names, poses, cfg)
+    assert np.array_equal(again.poses, after.poses)  # the same from the same start
