@@ -152,7 +152,6 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
     from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.h5io import read_attrs
     from grasp_bench.data.runner import Runner
-    from grasp_bench.files import write_atomic
     from grasp_bench.scoring.compare import compare, compare_table
     from grasp_bench.scoring.evaluate import Evaluator
 
@@ -184,10 +183,17 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
     finally:
         runner.close()
     result = compare(scores[0], scores[1])
+    _emit(result, compare_table, out, as_json)
+
+
+def _emit(result: dict[str, Any], table: Any, out: Path | None, as_json: bool) -> None:
+    """A comparison printed (JSON or ``table``'s text) and written to ``out`` when given."""
+    from grasp_bench.files import write_atomic
+
     if as_json:
         echo_json(result)
     else:
-        click.echo(compare_table(result))
+        click.echo(table(result))
     if out is not None:
         write_atomic(out, json.dumps(result, indent=1))
 
@@ -195,7 +201,6 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
 def _loop_results(a: Path, b: Path, out: Path | None, as_json: bool) -> bool:
     """Compare two loop results (`declutter --out FILE`) round by round, when A and B are;
     False when neither is."""
-    from grasp_bench.files import write_atomic
     from grasp_bench.loop.runner import FORMAT, read_result
     from grasp_bench.scoring.loop_scoring import compare_loops, compare_loops_table
 
@@ -212,13 +217,7 @@ def _loop_results(a: Path, b: Path, out: Path | None, as_json: bool) -> bool:
     if not all(loops):
         raise GraspBenchError("one of A and B is a loop result and the other is not; compare "
                               "two `grasp-bench declutter` results")
-    result = compare_loops(read_result(a), read_result(b))
-    if as_json:
-        echo_json(result)
-    else:
-        click.echo(compare_loops_table(result))
-    if out is not None:
-        write_atomic(out, json.dumps(result, indent=1))
+    _emit(compare_loops(read_result(a), read_result(b)), compare_loops_table, out, as_json)
     return True
 
 
