@@ -212,7 +212,7 @@ def test_a_round_sheet_is_drawn(catalogue, tmp_path):
         assert img.size[1] > 300 * len(record.captures)
 
 
-def test_a_run_is_the_same_bytes_on_any_workers_and_after_an_interruption(tmp_path):
+def test_a_run_is_the_same_bytes_on_any_workers_on_dask_and_after_an_interruption(tmp_path):
     from grasp_bench.loop.runner import run_loop, work_folder
 
     cfg = _cfg(rounds=2, seeds=(0, 1), objects=2)
@@ -228,6 +228,12 @@ def test_a_run_is_the_same_bytes_on_any_workers_and_after_an_interruption(tmp_pa
     (tmp_path / "a.json").unlink()
     run_loop("random", {}, cfg, tmp_path / "a.json")
     assert (tmp_path / "a.json").read_bytes() == (tmp_path / "b.json").read_bytes()
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster, Client(cluster) as client:
+        run_loop("random", {}, cfg, tmp_path / "dask.json", client=client)
+    assert (tmp_path / "dask.json").read_bytes() == (tmp_path / "b.json").read_bytes()
     with pytest.raises(GraspBenchError, match="holds another run"):
         run_loop("heuristic", {}, cfg, tmp_path / "a.json")
     with pytest.raises(GraspBenchError, match="holds another run"):

@@ -74,9 +74,10 @@ def _config_from_json(text: str) -> LoopConfig:
 
 def run_loop(policy: str, options: dict[str, str], cfg: LoopConfig, out: str | Path, *,
              catalogue_dir: str | Path | None = None, workers: int = 1,
-             scheduler: str | None = None) -> dict[str, Any]:
+             scheduler: str | None = None, client: Any = None) -> dict[str, Any]:
     """Play every round of ``cfg`` with ``policy`` (made with ``options``) and write the
-    result to ``out``; returns it."""
+    result to ``out``; returns it. ``scheduler`` (an address) or ``client`` (a Dask Client)
+    plays the rounds on a Dask cluster."""
     from grasp_bench.data.runner import Runner
     from grasp_bench.loop.policy import load_policy
     from grasp_bench.objects.catalogue import Catalogue
@@ -93,7 +94,7 @@ def run_loop(policy: str, options: dict[str, str], cfg: LoopConfig, out: str | P
     jobs = [(str(cat.root), str(work), config_json, policy_json, seed, index)
             for seed in cfg.seeds for index in range(cfg.rounds)]
     t0 = time.perf_counter()
-    runner = Runner(workers, scheduler)
+    runner = Runner(workers, scheduler, client)
     try:
         records = runner.map(round_job, jobs, desc=f"{cfg.task} {cfg.kind} {policy}")
     finally:
