@@ -20,9 +20,9 @@ from __future__ import annotations
 from grasp_bench.classes import CLASSES
 from grasp_bench.config import load_toml
 from grasp_bench.data.dataset import SPLITS, GraspDataset
-from grasp_bench.data.h5io import PredictionsBuilder, read_predictions
+from grasp_bench.data.h5io import PredictionsBuilder, file_format, read_predictions
 from grasp_bench.data.scene_dataset import SceneDataset
-from grasp_bench.data.schema import PREDICTION_GROUPS, PREDICTION_OPTIONAL
+from grasp_bench.data.schema import PREDICTION_GROUPS, PREDICTION_OPTIONAL, SCENES_FORMAT
 from grasp_bench.errors import (
     ConfigError,
     GraspBenchError,
@@ -40,6 +40,7 @@ from grasp_bench.scoring.evaluate import Evaluator, ScoreConfig, score_json, sco
 from grasp_bench.scoring.metrics import symmetric_angle
 from grasp_bench.scoring.references import REFERENCES, reference_predictions
 from grasp_bench.scoring.validate import MAX_WIDTH
+from grasp_bench.sensing.preprocess import normalise
 from grasp_bench.simulation.gripper import GripperConfig, box_corners, gripper_boxes, world_boxes
 from grasp_bench.simulation.trial_config import GraspTrialConfig
 from grasp_bench.transforms import canonical, matrix_to_quat, quat_to_matrix
@@ -47,8 +48,9 @@ from grasp_bench.transforms import canonical, matrix_to_quat, quat_to_matrix
 __all__ = [  # noqa: RUF022 (grouped by what a model does, not sorted)
     # The dataset: its reader (numpy or torch items, world-frame clouds), splits, classes.
     "CLASSES", "SPLITS", "GraspDataset",
-    # Clutter scenes: each point's instance and class beside the grasp targets.
-    "SceneDataset",
+    # Clutter scenes: each point's instance and class beside the grasp targets; which files
+    # hold scenes (file_format(path) == SCENES_FORMAT); the thesis' input normalisation.
+    "SceneDataset", "SCENES_FORMAT", "file_format", "normalise",
     # Answering a split: the builder that writes predictions.h5, its layout (docs/SCHEMA.md).
     "PREDICTION_GROUPS", "PREDICTION_OPTIONAL", "PredictionsBuilder", "read_predictions",
     # Scoring: the evaluator, its physics settings and output, the reference predictions.

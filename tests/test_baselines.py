@@ -444,3 +444,71 @@ def test_the_width_unit_scales_only_the_width_term():
     assert float(metres["grasp"]) == pytest.approx(0.5 * WIDTH_WEIGHT * 0.02**2, rel=1e-4)
     for k in ("class", "recon", "quality"):
         assert float(mm[k]) == float(metres[k])
+
+
+def test_a_per_point_network_trains_on_clutter_scenes_and_plays_in_the_loop(
+        clutter_tiny_dataset, tmp_path):
+    """graspcaps-pointwise on clutter-tiny's train scenes (each point's class, one stage):
+    the checkpoint plays the loop through the grasp_bench.policies entry point, and on the
+    target task grasps only points it calls the target's class."""
+    import dataclasses
+
+    from baselines.graspcaps.scenes import load_scene_checkpoint, scene_grasps
+    from grasp_bench.loop.policy import load_policy
+    from grasp_bench.loop.protocol import load_loop_config, run_round
+    from grasp_bench.objects.catalogue import Catalogue
+
+    path, _ = clutter_tiny_dataset
+    r = _cli("baseline", "graspcaps-pointwise", "--preset", "clutter-tiny", "--dataset",
+             str(path), "--out-dir", str(tmp_path))
+    assert r.exit_code == 0, r.output
+    done = json.loads(r.output)
+    assert done["train_scenes"] == 4 and np.isfinite(done["last_epoch"]["loss"])
+    ckpt = done["checkpoint"]
+    net, cfg, meta = load_scene_checkpoint(ckpt)
+    assert net.cfg.segment and meta["model"] == "graspcaps-pointwise"
+    policy = load_policy("graspcaps-pointwise", {"checkpoint": ckpt})
+    cfg_loop = dataclasses.replace(load_loop_config("default"), objects=2, rounds=1,
+                                   seeds=(0,))
+    rec = run_round(Catalogue.load(), policy, cfg_loop, 0, 0)
+    assert rec["end"] in {"clear", "failures", "no grasp", "no points", "attempts"}
+    # On the target task, only points it calls that class are candidates.
+    import torch
+
+    from grasp_bench.api import SceneDataset
+
+    cloud = SceneDataset(path, "test", as_torch=False).world_cloud(0)["points"]
+    x = torch.as_tensor(normalise_points(cloud)[None])
+    with torch.no_grad():
+        labels = net(x)["point_class"][0].argmax(dim=1).numpy()
+    absent = sorted(set(range(8)) - set(labels.tolist()))
+    if absent:
+        assert len(scene_grasps(net, cfg, cloud, target_class=absent[0])) == 0
+    present = [c for c in set(labels.tolist()) if c < 8]
+    if present:
+        g = scene_grasps(net, cfg, cloud, target_class=present[0])
+        assert len(g) <= cfg.top_k
+    # the wrong network, a preset without a per-point class, a non-checkpoint: one line each
+    r = _cli("declutter", "ablated-pointwise", "--option", f"checkpoint={ckpt}", "--rounds",
+             "1", "--seeds", "0", "--out", str(tmp_path / "x.json"))
+    assert r.exit_code == 2 and "holds graspcaps-pointwise" in r.output
+    r = _cli("baseline", "graspcaps-pointwise", "--preset", "tiny", "--dataset", str(path),
+             "--out-dir", str(tmp_path))
+    assert r.exit_code == 2 and "segment = true" in r.output
+    r = _cli("baseline", "graspcaps", "--preset", "clutter-tiny", "--dataset", str(path),
+             "--out-dir", str(tmp_path))
+    assert r.exit_code == 2 and "does not train on clutter scenes" in r.output
+
+
+def normalise_points(points):
+    from grasp_bench.api import normalise
+
+    return normalise(points)[0].astype(np.float32)
+
+
+def _cli(*args):
+    from click.testing import CliRunner
+
+    from grasp_bench.cli import main
+
+    return CliRunner().invoke(main, list(args))

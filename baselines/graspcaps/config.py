@@ -3,8 +3,10 @@ early checkpoint choice, read from a preset (``presets/NAME.toml``)."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
 from grasp_bench.api import ConfigError, load_toml
 
@@ -78,13 +80,19 @@ def load_preset(name: str) -> TrainConfig:
     if not path.is_file():
         valid = ", ".join(sorted(p.stem for p in PRESETS.glob("*.toml")))
         raise ConfigError(f"unknown baseline preset {name!r}; valid presets are: {valid}")
-    data = dict(load_toml(path))
-    net = data.pop("net", {})
+    return config_from_dict(load_toml(path), str(path))
+
+
+def config_from_dict(source: Mapping[str, Any], where: str = "config") -> TrainConfig:
+    """A TrainConfig from a preset's table (or a checkpoint's record of one), its ``net``
+    table the NetConfig; an unknown setting is a ConfigError naming ``where``."""
+    data = dict(source)
+    net = dict(data.pop("net", {}))
     net = {k: tuple(v) if isinstance(v, list) else v for k, v in net.items()}
     for part, names in ((data, TrainConfig), (net, NetConfig)):
         unknown = sorted(set(part) - {f.name for f in fields(names)})
         if unknown:
-            raise ConfigError(f"{path}: unknown setting {unknown[0]!r}; valid: "
+            raise ConfigError(f"{where}: unknown setting {unknown[0]!r}; valid: "
                               f"{', '.join(f.name for f in fields(names))}")
     data = {k: tuple(v) if isinstance(v, list) else v for k, v in data.items()}
     return TrainConfig(**data, net=NetConfig(**net))

@@ -20,6 +20,8 @@ Open points, resolved:
   over the first stage. The cpu and thesis presets measure it in centimetres (0.01: 0.004 for
   2 cm, beside the offset term)
   (docs/measurements/2026-12-18-thesis-1.4.0-baselines.md#the-yaw-frame-and-the-width-unit).
+- **Scenes** (scene_loss): each point's class by cross-entropy, the table a class of its
+  own, in place of the cloud's class (a scene has several); the rest as above.
 - **Offset** (ours: the thesis' labels have none): the approach offset's squared error in
   centimetres, weighted 0.05, so that a 1 cm error costs what a 36 degree rotation error does
   in the rotation loss (1 - cos 18 degrees); our choice, not yet tuned by measurement.
@@ -65,6 +67,15 @@ def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], cap
         target = F.one_hot(labels, out["class_scores"].shape[1]).to(out["class_scores"].dtype)
         cls = F.binary_cross_entropy_with_logits(out["class_scores"], target)
     recon = F.mse_loss(out["recon"], batch["points"])
+    quality, grasp = grasp_terms(out, batch, width_unit)
+    loss = cls + RECON_WEIGHT * recon + quality + grasp
+    return {"loss": loss, "class": cls, "recon": recon, "quality": quality, "grasp": grasp}
+
+
+def grasp_terms(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
+                width_unit: float = 1.0) -> tuple[torch.Tensor, torch.Tensor]:
+    """The quality MSE at the annealed points and the fitness-weighted grasp terms at the
+    kept ones (see the module), for a batch of clouds or of scenes."""
     annealed = batch["annealed"]
     kept = batch["labelled"]
     zero = out["quality"].sum() * 0
@@ -78,5 +89,18 @@ def total_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor], cap
         grasp = (q * (rot + WIDTH_WEIGHT * width + OFFSET_WEIGHT * offset)).mean()
     else:
         grasp = zero
-    loss = cls + RECON_WEIGHT * recon + quality + grasp
-    return {"loss": loss, "class": cls, "recon": recon, "quality": quality, "grasp": grasp}
+    return quality, grasp
+
+
+def scene_loss(out: dict[str, torch.Tensor], batch: dict[str, torch.Tensor],
+               width_unit: float = 1.0) -> dict[str, torch.Tensor]:
+    """The loss of a batch of clutter scenes (scenes.py): each point's class by cross-entropy
+    (the table a class of its own, the last) in place of the cloud's class, the thesis'
+    reconstruction and grasp terms as they are."""
+    logits = out["point_class"]
+    target = torch.where(batch["point_class"] < 0, logits.shape[-1] - 1, batch["point_class"])
+    seg = F.cross_entropy(logits.reshape(-1, logits.shape[-1]).float(), target.reshape(-1))
+    recon = F.mse_loss(out["recon"], batch["points"])
+    quality, grasp = grasp_terms(out, batch, width_unit)
+    loss = seg + RECON_WEIGHT * recon + quality + grasp
+    return {"loss": loss, "class": seg, "recon": recon, "quality": quality, "grasp": grasp}

@@ -68,6 +68,10 @@ class NetConfig:
     #: the predicted rotations (and reconstruction) back after (ours; off in the thesis
     #: preset). See ``yaw_frame``.
     canonical_yaw: bool = False
+    #: Clutter scenes (scenes.py): the per-point heads also give each point's class, one of
+    #: ``classes`` or the table (the segmentation the target task reads), and read every
+    #: capsule (a scene holds several classes: none is the cloud's). Per-point networks only.
+    segment: bool = False
 
 
 def yaw_frame(points: torch.Tensor) -> torch.Tensor:
@@ -207,9 +211,12 @@ class GraspNet(nn.Module):
             head_in = cfg.emb
         n = cfg.points
         self.recon = Head(head_in, cfg.head_hidden, 3 * n)
+        if cfg.segment and not pointwise:
+            raise ValueError("segment needs the per-point heads")
         if pointwise:
-            # quaternion 4, quality 1, width 1, offset 1 per point.
-            self.point = PointHead(sum(cfg.channels) + head_in, cfg.head_hidden, 7)
+            # quaternion 4, quality 1, width 1, offset 1 per point (and a scene's classes).
+            self.point = PointHead(sum(cfg.channels) + head_in, cfg.head_hidden,
+                                   7 + (cfg.classes + 1 if cfg.segment else 0))
         else:
             self.quat = Head(head_in, cfg.head_hidden, 4 * n)
             self.quality = Head(head_in, cfg.head_hidden, n)
@@ -245,9 +252,12 @@ class GraspNet(nn.Module):
         if self.capsules:
             v = self.caps(feat)
             scores = v.norm(dim=-1)
-            keep = labels if labels is not None else scores.argmax(dim=1)
-            mask = F.one_hot(keep, self.cfg.classes).to(v.dtype).unsqueeze(-1)
-            head_in = (v * mask).flatten(1)
+            if self.cfg.segment:
+                head_in = v.flatten(1)
+            else:
+                keep = labels if labels is not None else scores.argmax(dim=1)
+                mask = F.one_hot(keep, self.cfg.classes).to(v.dtype).unsqueeze(-1)
+                head_in = (v * mask).flatten(1)
         else:
             scores = self.classifier(feat)
             head_in = feat
@@ -255,8 +265,9 @@ class GraspNet(nn.Module):
         recon = self.recon(head_in).view(b, self.cfg.points, 3)
         if self.pointwise:
             g = head_in.unsqueeze(-1).expand(-1, -1, local.shape[-1])
-            o = self.point(torch.cat([local, g], dim=1)).transpose(1, 2)  # (b, n, 7)
+            o = self.point(torch.cat([local, g], dim=1)).transpose(1, 2)  # (b, n, 7 [+ 9])
             q, quality, width, offset = o[..., :4], o[..., 4], o[..., 5], o[..., 6]
+            point_class = o[..., 7:]
         else:
             q = self.quat(head_in).view(b, n, 4)
             quality, width = self.quality(head_in), self.width(head_in)
@@ -264,6 +275,9 @@ class GraspNet(nn.Module):
         q = q / q.norm(dim=-1, keepdim=True).clamp_min(1e-8)
         if yaw is not None:  # back to the frame the cloud came in
             q, recon = quat_turn_about_z(q, yaw), turn_about_z(recon, yaw)
-        return {"class_scores": scores, "recon": recon, "quaternion": q,
-                "quality": torch.sigmoid(quality), "width": F.softplus(width),
-                "offset": offset}
+        out = {"class_scores": scores, "recon": recon, "quaternion": q,
+               "quality": torch.sigmoid(quality), "width": F.softplus(width),
+               "offset": offset}
+        if self.cfg.segment:
+            out["point_class"] = point_class  # (b, n, classes + 1) logits, the table last
+        return out

@@ -28,9 +28,11 @@ import torch
 
 from grasp_bench import __version__
 from grasp_bench.api import (
+    SCENES_FORMAT,
     ConfigError,
     GraspBenchError,
     GraspDataset,
+    file_format,
     progress,
     save_figure,
     symmetric_angle,
@@ -360,6 +362,13 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
         raise ConfigError(f"unknown model {model!r}; valid: {', '.join(MODELS)}")
     if device.startswith("cuda") and not torch.cuda.is_available():
         raise GraspBenchError("--device cuda asked for, but torch sees no CUDA device")
+    if file_format(dataset) == SCENES_FORMAT:  # clutter: trained on its scenes (scenes.py)
+        from .scenes import run_scenes
+
+        if checkpoint is not None or selection:
+            raise ConfigError("on a clutter file the baseline trains only; play a checkpoint "
+                              "with `grasp-bench declutter NAME --option checkpoint=FILE`")
+        return run_scenes(model, preset, dataset, out, device, seed, threads)
     cfg = with_selection(load_preset(preset), selection or {})
     if seed is not None:
         cfg = dataclasses.replace(cfg, seed=seed)
