@@ -22,6 +22,7 @@ from grasp_bench.config import load_toml
 from grasp_bench.data.dataset import SPLITS, GraspDataset
 from grasp_bench.data.h5io import PredictionsBuilder, file_format, read_predictions
 from grasp_bench.data.scene_dataset import SceneDataset
+from grasp_bench.data.scene_predictions import ScenePredictionsBuilder
 from grasp_bench.data.schema import PREDICTION_GROUPS, PREDICTION_OPTIONAL, SCENES_FORMAT
 from grasp_bench.errors import (
     ConfigError,
@@ -50,7 +51,7 @@ __all__ = [  # noqa: RUF022 (grouped by what a model does, not sorted)
     "CLASSES", "SPLITS", "GraspDataset",
     # Clutter scenes: each point's instance and class beside the grasp targets; which files
     # hold scenes (file_format(path) == SCENES_FORMAT); the thesis' input normalisation.
-    "SceneDataset", "SCENES_FORMAT", "file_format", "normalise",
+    "SceneDataset", "SCENES_FORMAT", "ScenePredictionsBuilder", "file_format", "normalise",
     # Answering a split: the builder that writes predictions.h5, its layout (docs/SCHEMA.md).
     "PREDICTION_GROUPS", "PREDICTION_OPTIONAL", "PredictionsBuilder", "read_predictions",
     # Scoring: the evaluator, its physics settings and output, the reference predictions.

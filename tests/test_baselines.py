@@ -464,6 +464,11 @@ def test_a_per_point_network_trains_on_clutter_scenes_and_plays_in_the_loop(
     assert r.exit_code == 0, r.output
     done = json.loads(r.output)
     assert done["train_scenes"] == 4 and np.isfinite(done["last_epoch"]["loss"])
+    # its single-shot predictions score like any clutter predictions
+    for task in ("any", "target"):
+        r = _cli("score", done["predictions"][task], "--dataset", str(path), "--json")
+        assert r.exit_code == 0, r.output
+        assert json.loads(r.output)["model"] == "graspcaps-pointwise"
     ckpt = done["checkpoint"]
     net, cfg, meta = load_scene_checkpoint(ckpt)
     assert net.cfg.segment and meta["model"] == "graspcaps-pointwise"

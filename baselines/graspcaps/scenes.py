@@ -33,6 +33,7 @@ from grasp_bench.api import (
     Grasps,
     Observation,
     SceneDataset,
+    ScenePredictionsBuilder,
     normalise,
     progress,
 )
@@ -98,10 +99,12 @@ def train_scenes(dataset: str | Path, cfg: TrainConfig, model: str, device: str 
 
 
 def scene_grasps(net: GraspNet, cfg: TrainConfig, points: np.ndarray,
-                 target_class: int | None = None, device: str = "cpu") -> Grasps:
+                 target_class: int | None = None, device: str = "cpu",
+                 fallback: bool = False) -> Grasps:
     """The network's ranked grasps for one scene cloud (n, 3) world frame: the points it
     calls an object (of ``target_class`` when given) are the candidates, the best by
-    smoothed predicted fitness first (predict.choose)."""
+    smoothed predicted fitness first (predict.choose). None such: no grasp, or with
+    ``fallback`` every point a candidate (a predictions file answers every scene)."""
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) != cfg.net.points:
         raise GraspBenchError(f"the network reads {cfg.net.points} points, the capture has "
@@ -114,7 +117,9 @@ def scene_grasps(net: GraspNet, cfg: TrainConfig, points: np.ndarray,
     table = out["point_class"].shape[1] - 1
     mine = label == target_class if target_class is not None else label != table
     if not mine.any():
-        return Grasps.none()
+        if not fallback:
+            return Grasps.none()
+        mine = np.ones(len(pts), bool)
     fitness = smooth_fitness(x, out["quality"], cfg.smooth_k, cfg.smooth_sigma)
     smooth = preference(pts, np.where(mine, fitness, 0.0), cfg.centre_weight)
     at, q, opening, _, _ = choose(pts, smooth, out["quaternion"],
@@ -205,12 +210,32 @@ def ablated_policy(**options: str) -> ScenePolicy:
     return _policy("ablated-pointwise", **options)
 
 
+def predict_scenes(net: GraspNet, cfg: TrainConfig, dataset: str | Path, split: str,
+                   out_dir: Path, device: str = "cpu") -> dict[str, str]:
+    """Single-shot predictions for every scene of ``split``, for task "any" and "target"
+    (grasp-bench score executes each scene's top grasp); returns their paths by task."""
+    data = SceneDataset(dataset, split, as_torch=False)
+    paths = {}
+    for task in ("any", "target"):
+        builder = ScenePredictionsBuilder(dataset, split, model=net.name, task=task)
+        for i in progress(range(len(data)), desc=f"predict {split} ({task})", unit="scene"):
+            cloud = data.world_cloud(i)
+            target = builder.targets[int(cloud["index"])] if task == "target" else None
+            g = scene_grasps(net, cfg, cloud["points"], target, device, fallback=True)
+            builder.add(int(cloud["index"]), g.positions, g.quaternions, g.widths,
+                        np.linspace(1.0, 0.5, len(g)))
+        paths[task] = str(builder.write(
+            out_dir / f"predictions-{net.name}-{split}-{task}-seed{cfg.seed}.h5"))
+    return paths
+
+
 def run_scenes(model: str, preset: str, dataset: str | Path, out: str | Path,
                device: str = "cpu", seed: int | None = None, threads: int | None = None
                ) -> dict[str, Any]:
-    """Train ``model`` on a clutter file's train scenes and write its checkpoint (what
-    `grasp-bench baseline NAME --dataset CLUTTER.h5` runs); the loop plays it with
-    `grasp-bench declutter NAME --option checkpoint=FILE`."""
+    """Train ``model`` on a clutter file's train scenes, write its checkpoint and its
+    single-shot predictions of the test scenes (what `grasp-bench baseline NAME --dataset
+    CLUTTER.h5` runs); the loop plays it with `grasp-bench declutter NAME --option
+    checkpoint=FILE`."""
     cfg = load_preset(preset)
     if seed is not None:
         cfg = dataclasses.replace(cfg, seed=seed)
@@ -219,10 +244,13 @@ def run_scenes(model: str, preset: str, dataset: str | Path, out: str | Path,
     net, record = train_scenes(dataset, cfg, model, device)
     ckpt = save_scene_checkpoint(Path(out) / f"{model}-{Path(preset).stem}-seed{cfg.seed}.pt",
                                  net, cfg, dataset, record)
+    t0 = time.perf_counter()
+    predictions = predict_scenes(net, cfg, dataset, "test", Path(out), device)
     last = record["curves"][-1]["train"] if record["curves"] else {}
     return {"model": model, "preset": preset, "seed": cfg.seed, "checkpoint": str(ckpt),
             "parameters": sum(p.numel() for p in net.parameters()),
             "train_scenes": record["train_scenes"], "train_s": record["train_s"],
             "last_epoch": {k: round(v, 4) for k, v in last.items()},
+            "predictions": predictions, "predict_s": round(time.perf_counter() - t0, 1),
             "loop": f"grasp-bench declutter {model} --option checkpoint={ckpt}",
             "environment": record["environment"]}
