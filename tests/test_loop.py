@@ -107,8 +107,9 @@ def test_a_config_refuses_what_it_cannot_play():
     with pytest.raises(ValueError, match="rounds"):
         _cfg(rounds=0)
     # the protocol's identity ignores how many rounds and seeds are played, not what a round is
-    assert _cfg().protocol_hash() == _cfg(rounds=7, seeds=(3, 4)).protocol_hash()
-    assert _cfg().protocol_hash() != _cfg(max_failures=3).protocol_hash()
+    assert _cfg().protocol_hash("c") == _cfg(rounds=7, seeds=(3, 4)).protocol_hash("c")
+    assert _cfg().protocol_hash("c") != _cfg(max_failures=3).protocol_hash("c")
+    assert _cfg().protocol_hash("c") != _cfg().protocol_hash("another catalogue")
     assert _cfg().config_hash() != _cfg(rounds=7).config_hash()
 
 
@@ -251,7 +252,7 @@ def test_summary_and_paired_comparison():
 
     a = [rec(0, 0, [1, 1, 1]), rec(1, 0, [1, 0, 1, 1])]
     b = [rec(0, 0, [0, 0]), rec(1, 0, [1, 0, 0])]
-    sa, sb = summarise(a, cfg), summarise(b, cfg)
+    sa, sb = summarise(a, cfg, "h"), summarise(b, cfg, "h")
     assert sa["grasp_success"]["rate"] == round(6 / 7, 4)
     assert sa["declutter_rate"]["rate"] == 1.0 and sb["declutter_rate"]["rate"] == round(1 / 6, 4)
     assert sa["grasp_success"]["per_seed"] == [1.0, 0.75]
@@ -277,6 +278,7 @@ def test_the_command_plays_compares_and_enters(tmp_path, monkeypatch):
         load_entries,
         make_entry,
         render,
+        shipped_catalogue_sha256,
         write_entry,
     )
 
@@ -322,7 +324,8 @@ def test_the_command_plays_compares_and_enters(tmp_path, monkeypatch):
     # 2 objects a round is not the shipped protocol's 5: the table says so
     assert "not the shipped protocol" in table
     shipped = dataclasses.replace(load_loop_config("default"), kind="packed")
-    assert _loop_provenance("0.1.0", "declutter-packed", {shipped.protocol_hash()}) \
+    assert _loop_provenance("0.1.0", "declutter-packed",
+                            {shipped.protocol_hash(shipped_catalogue_sha256())}) \
         .startswith("reproducible: `grasp-bench declutter POLICY --task declutter --scenes "
                     "packed`")
     assert "| model | grasp success | declutter rate | seeds | kind |" in table

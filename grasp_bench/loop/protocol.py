@@ -113,10 +113,12 @@ class LoopConfig:
         """sha256 of the config's canonical JSON: the run's identity."""
         return hashlib.sha256(canonical_json(self.as_dict()).encode()).hexdigest()
 
-    def protocol_hash(self) -> str:
-        """sha256 of what decides a round (all but the rounds and seeds counted): runs of one
-        protocol with other seeds or more rounds share it (the leaderboard's table key)."""
+    def protocol_hash(self, catalogue_sha256: str) -> str:
+        """sha256 of what decides a round: every field but the rounds and seeds counted, and
+        the catalogue's manifest (its sha256: the objects, their masses and frictions). Runs
+        of one protocol with other seeds or more rounds share it (the leaderboard's key)."""
         data = {k: v for k, v in self.as_dict().items() if k not in ("rounds", "seeds")}
+        data["catalogue_sha256"] = catalogue_sha256
         return hashlib.sha256(canonical_json(data).encode()).hexdigest()
 
 

@@ -102,16 +102,18 @@ def run_loop(policy: str, options: dict[str, str], cfg: LoopConfig, out: str | P
     log.info("%d rounds in %.1f s", len(records), time.perf_counter() - t0)
     from grasp_bench import __version__
 
+    catalogue_sha = file_sha256(Path(cat.root) / "manifest.json")
+    protocol = cfg.protocol_hash(catalogue_sha)
     result = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "model": made.name,
         "policy": policy, "options": dict(sorted(options.items())), "settings": settings,
         "privileged": bool(getattr(made, "privileged", False)),
         "task": cfg.task, "kind": cfg.kind,
         "dataset": f"{cfg.name}@{cfg.version}", "split": f"{cfg.task}-{cfg.kind}",
-        "protocol_hash": cfg.protocol_hash(), "config_hash": cfg.config_hash(),
-        "config": cfg.as_dict(), "catalogue_sha256": file_sha256(Path(cat.root) / "manifest.json"),
+        "protocol_hash": protocol, "config_hash": cfg.config_hash(),
+        "config": cfg.as_dict(), "catalogue_sha256": catalogue_sha,
         "grasp_bench_version": __version__,
-        **summarise(records, cfg), "rounds": records}
+        **summarise(records, cfg, protocol), "rounds": records}
     # The leaderboard's "predictions" of a loop run: its rounds.
     result["predictions_sha256"] = _sha(canonical_json(records))
     text = json.dumps(result, indent=1, allow_nan=False) + "\n"

@@ -361,6 +361,14 @@ def provenance(dataset: str, rows: list[tuple[Path, dict[str, Any]]]) -> str:
             "rounded differently); kept as the record of what was measured")
 
 
+def shipped_catalogue_sha256() -> str:
+    """The sha256 of the committed catalogue's manifest (a loop protocol's objects)."""
+    from grasp_bench.files import file_sha256
+    from grasp_bench.objects.catalogue import default_catalogue_dir
+
+    return file_sha256(default_catalogue_dir() / "manifest.json")
+
+
 def _loop_provenance(version: str, split: str, hashes: set[str]) -> str:
     from dataclasses import replace
 
@@ -369,11 +377,11 @@ def _loop_provenance(version: str, split: str, hashes: set[str]) -> str:
     task, _, layout = split.partition("-")
     cfg = load_loop_config("default")
     shipped = replace(cfg, task=task, kind=layout)
-    if version == cfg.version and hashes == {shipped.protocol_hash()}:
+    if version == cfg.version and hashes == {shipped.protocol_hash(shipped_catalogue_sha256())}:
         return (f"reproducible: `grasp-bench declutter POLICY --task {task} --scenes {layout}` "
                 "plays these rounds bit for bit on any x86-64 machine")
-    return ("not the shipped protocol: its constants differ from the loop-default preset's "
-            "(see each entry's command)")
+    return ("not the shipped protocol: its constants or its catalogue differ from the "
+            "loop-default preset's and the committed catalogue (see each entry's command)")
 
 
 def kind(entry: dict[str, Any]) -> str:

@@ -43,8 +43,10 @@ def _columns(records: Sequence[dict[str, Any]]) -> dict[str, np.ndarray]:
             "objects": np.array([r["targets"] for r in records], dtype=np.float64)}
 
 
-def summarise(records: Sequence[dict[str, Any]], cfg: Any) -> dict[str, Any]:
-    """The result's figures (see the module) and what a leaderboard entry needs."""
+def summarise(records: Sequence[dict[str, Any]], cfg: Any, protocol_hash: str
+              ) -> dict[str, Any]:
+    """The result's figures (see the module) and what a leaderboard entry needs (the run's
+    ``protocol_hash`` is its dataset content hash)."""
     if not records:
         raise GraspBenchError("no rounds to summarise")
     col = _columns(records)
@@ -68,7 +70,7 @@ def summarise(records: Sequence[dict[str, Any]], cfg: Any) -> dict[str, Any]:
     out["attempts_per_round"] = round(float(col["attempts"].mean()), 3)
     out["knocked_off"] = int(sum(len(a["fell"]) for r in records for a in r["attempts"]))
     out["clouds"] = len(records)
-    out["dataset_content_hash"] = cfg.protocol_hash()
+    out["dataset_content_hash"] = protocol_hash
     return out
 
 
