@@ -18,7 +18,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "grasp_bench"
 #: The foundations (modules at the package root) come first, then the stages, the declared
 #: public API (``grasp_bench/api.py``, which imports from every stage) and the command line.
 STAGES = ("", "objects", "simulation", "pictures", "sensing", "labelling", "data", "publishing",
-          "scoring", "api", "cli")
+          "scoring", "loop", "api", "cli")
 
 #: Root modules that are a stage of their own rather than a foundation.
 ROOT_STAGES = ("api",)

@@ -454,8 +454,8 @@ def test_a_per_point_network_trains_on_clutter_scenes_and_plays_in_the_loop(
     import dataclasses
 
     from baselines.graspcaps.scenes import load_scene_checkpoint, scene_grasps
-    from grasp_bench.loop.policy import load_policy
     from grasp_bench.loop.protocol import load_loop_config, run_round
+    from grasp_bench.loop.registry import load_policy
     from grasp_bench.objects.catalogue import Catalogue
 
     path, _ = clutter_tiny_dataset

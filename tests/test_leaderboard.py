@@ -12,17 +12,19 @@ from click.testing import CliRunner
 from grasp_bench.cli import main
 from grasp_bench.errors import SchemaError
 from grasp_bench.scoring.evaluate import Evaluator
-from grasp_bench.scoring.leaderboard import (
+from grasp_bench.scoring.headline import (
     HEADLINE_END,
     HEADLINE_START,
-    LEADERBOARD_DIR,
     headline,
+    write_headline,
+)
+from grasp_bench.scoring.leaderboard import (
+    LEADERBOARD_DIR,
     load_entries,
     make_entry,
     render,
     validate_entry,
     write_entry,
-    write_headline,
 )
 from grasp_bench.scoring.references import oracle_predictions
 

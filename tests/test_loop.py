@@ -13,8 +13,9 @@ from click.testing import CliRunner
 
 from grasp_bench.cli import main
 from grasp_bench.errors import ConfigError, GraspBenchError
-from grasp_bench.loop.policy import Grasps, load_policy
+from grasp_bench.loop.policy import Grasps
 from grasp_bench.loop.protocol import LoopConfig, RoundState, load_loop_config, run_round
+from grasp_bench.loop.registry import load_policy
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "docs" / "examples"
 ENDS = {"clear", "failures", "no grasp", "no points", "targets gone", "attempts"}
@@ -278,7 +279,6 @@ def test_the_command_plays_compares_and_enters(tmp_path, monkeypatch):
         load_entries,
         make_entry,
         render,
-        shipped_catalogue_sha256,
         write_entry,
     )
 
@@ -322,12 +322,16 @@ def test_the_command_plays_compares_and_enters(tmp_path, monkeypatch):
     table = (tmp_path / "LEADERBOARD.md").read_text()
     assert "## grasp_bench-loop@0.1.0, split declutter-packed" in table
     # 2 objects a round is not the shipped protocol's 5: the table says so
-    assert "not the shipped protocol" in table
-    shipped = dataclasses.replace(load_loop_config("default"), kind="packed")
-    assert _loop_provenance("0.1.0", "declutter-packed",
-                            {shipped.protocol_hash(shipped_catalogue_sha256())}) \
-        .startswith("reproducible: `grasp-bench declutter POLICY --task declutter --scenes "
-                    "packed`")
+    assert entry["shipped_protocol"] is False and "not the shipped protocol" in table
+    shipped = {**entry, "shipped_protocol": True}
+    assert _loop_provenance("declutter-packed", [(Path("e.json"), shipped)]).startswith(
+        "reproducible: `grasp-bench declutter POLICY --task declutter --scenes packed`")
+    from grasp_bench.loop.runner import shipped_protocol_hash
+
+    default = dataclasses.replace(load_loop_config("default"), kind="packed")
+    assert shipped_protocol_hash("declutter", "packed") != json.loads(
+        Path("rule.json").read_text())["protocol_hash"]
+    assert default.rounds == 100  # the shipped protocol counts 5 objects a round, not 2
     assert "| model | grasp success | declutter rate | seeds | kind |" in table
     assert load_entries(tmp_path / "entries")
 

@@ -110,8 +110,8 @@ def declutter_cmd(policy: str, task: str | None, kind: str | None, preset: str,
 
 def _sheet(policy: str, options: dict[str, str], cfg: LoopConfig, catalogue_dir: Path | None,
            sheet: Path) -> None:
-    from grasp_bench.loop.policy import load_policy
     from grasp_bench.loop.protocol import RoundState, run_round
+    from grasp_bench.loop.registry import load_policy
     from grasp_bench.objects.catalogue import Catalogue
     from grasp_bench.pictures.loop_sheet import round_sheet
 

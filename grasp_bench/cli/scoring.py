@@ -252,7 +252,7 @@ def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None,
 
             click.echo(f"wrote {shoot(Path(ctx.obj).parent / 'index.html', screenshot)}")
         if readme is not None:
-            from grasp_bench.scoring.leaderboard import write_headline
+            from grasp_bench.scoring.headline import write_headline
 
             changed = write_headline(readme, ctx.obj)
             click.echo(f"{'wrote' if changed else 'unchanged:'} {readme}")

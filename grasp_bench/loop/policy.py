@@ -1,15 +1,8 @@
 """What a policy is to the loop: a capture in, ranked grasps out (docs/stages/loop.md).
 
 A policy is any object with a ``name`` and ``__call__(observation) -> Grasps``; the loop
-executes the first grasp it returns and shows it the next capture. Three ways to name one
-on the command line (``load_policy``):
-
-- a reference (loop/reference_policies.py): ``oracle``, ``heuristic``, ``constant``,
-  ``random``;
-- an installed one, by its name in the entry-point group ``grasp_bench.policies`` (the
-  mechanism ``grasp_bench.baselines`` uses), whose object is a factory called with the
-  ``--option KEY=VALUE`` settings as strings;
-- ``module:factory``, a factory importable from the working directory, called the same way.
+executes the first grasp it returns and shows it the next capture (loop/registry.py finds
+one by name).
 
 A reference may be *privileged* (the oracle): it has ``privileged = True`` and is called with
 the true scene too (``Truth``). A model must never need it; the loop only hands it over to
@@ -18,19 +11,12 @@ policies that say so, and the result records which did.
 
 from __future__ import annotations
 
-import importlib
-import os
-import sys
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from grasp_bench.errors import ConfigError
-
-#: The entry-point group that installed policies are found in.
-POLICY_GROUP = "grasp_bench.policies"
 
 
 @dataclass(frozen=True)
@@ -122,49 +108,3 @@ class Policy(Protocol):
     name: str
 
     def __call__(self, observation: Observation) -> Grasps: ...
-
-
-def load_policy(spec: str, options: Mapping[str, str] | None = None) -> Any:
-    """The policy ``spec`` names (see the module), made with ``options``."""
-    from grasp_bench.loop.reference_policies import REFERENCE_POLICIES, reference_policy
-
-    opts = dict(options or {})
-    if spec in REFERENCE_POLICIES:
-        return reference_policy(spec, opts)
-    factory = _factory(spec)
-    try:
-        policy = factory(**opts)
-    except TypeError as exc:
-        raise ConfigError(f"policy {spec!r} does not take these options "
-                          f"({', '.join(sorted(opts)) or 'none'}): {exc}") from None
-    if not callable(policy):
-        raise ConfigError(f"policy {spec!r}: its factory returned {type(policy).__name__}, "
-                          "not a callable policy (see docs/stages/loop.md)")
-    if not isinstance(getattr(policy, "name", None), str):
-        raise ConfigError(f"policy {spec!r} has no name; give it a `name` string attribute")
-    return policy
-
-
-def _factory(spec: str) -> Callable[..., Any]:
-    from importlib.metadata import entry_points
-
-    from grasp_bench.loop.reference_policies import REFERENCE_POLICIES
-
-    found = {ep.name: ep for ep in entry_points(group=POLICY_GROUP)}
-    if spec in found:
-        return found[spec].load()
-    module, colon, attr = spec.partition(":")
-    if colon and os.getcwd() not in sys.path:
-        sys.path.insert(0, os.getcwd())  # MODULE:FACTORY is looked for where the command runs
-    if not (colon and module and attr):
-        known = sorted(set(REFERENCE_POLICIES) | set(found))
-        raise ConfigError(f"unknown policy {spec!r}; give one of {', '.join(known)} or "
-                          "MODULE:FACTORY")
-    try:
-        obj = getattr(importlib.import_module(module), attr)
-    except (ImportError, AttributeError) as exc:
-        raise ConfigError(f"policy {spec!r}: cannot import {attr!r} from {module!r} ({exc}); "
-                          "run from the folder that holds the module") from None
-    if not callable(obj):
-        raise ConfigError(f"policy {spec!r} is not a factory (a callable)")
-    return obj

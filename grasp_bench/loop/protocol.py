@@ -158,10 +158,9 @@ def run_round(catalogue: Catalogue, policy: Any, cfg: LoopConfig, seed: int, ind
               record: RoundState | None = None) -> dict[str, Any]:
     """Play round ``index`` of protocol seed ``seed`` with ``policy``; the round's record as a
     JSON-ready dict (see docs/stages/loop.md#results)."""
-    from grasp_bench.sensing.clutter import build_scene, resettle
+    from grasp_bench.sensing.clutter import build_scene
     from grasp_bench.sensing.scene_capture import capture_layout
-    from grasp_bench.simulation.robust import execution_poses
-    from grasp_bench.simulation.scene_trial import SceneModel, scene_trial
+    from grasp_bench.simulation.scene_trial import SceneModel
 
     names = round_objects(catalogue, cfg, seed, index)
     scene = build_scene(catalogue, names, cfg.kind, cfg.capture.clutter,
@@ -204,32 +203,12 @@ def run_round(catalogue: Catalogue, policy: Any, cfg: LoopConfig, seed: int, ind
                 record.grasps.append(None)
             end = "no grasp"
             break
-        pos, quat, width = grasps.positions[0], grasps.quaternions[0], float(grasps.widths[0])
-        if cfg.execution_error:
-            poses, quats = execution_poses(pos, quat, width, np.random.default_rng(execute),
-                                           RobustConfig(2, cfg.robust.position_error,
-                                                        cfg.robust.rotation_error),
-                                           cfg.gripper, cfg.trial)
-            pos, quat = poses[1], quats[1]
+        scene, attempt, executed = _execute(catalogue, cfg, scene, model, grasps, classes,
+                                            target, execute)
         if record is not None:
-            record.grasps.append((pos, quat, width))
-        trial = scene_trial(model, pos, quat, width, gripper=cfg.gripper, cfg=cfg.trial)
-        grasped = scene.names[trial.grasped]
-        lifted = grasped if trial.success else None
-        success = trial.success and (target is None or classes[grasped] == target)
-        fell: list[str] = []
-        if not trial.infeasible:
-            stay = [i for i, n in enumerate(scene.names) if n != lifted]
-            assert trial.poses is not None
-            before = {n for n, _ in scene.removed}
-            scene = resettle(catalogue, scene, [scene.names[i] for i in stay],
-                             trial.poses[stay], cfg.capture.clutter)
-            fell = sorted({n for n, _ in scene.removed} - before)
-        attempts.append({"grasped": grasped, "class": int(classes[grasped]),
-                         "success": bool(success), "lifted": lifted,
-                         "infeasible": trial.infeasible, "disturbed": int(trial.disturbed),
-                         "fell": fell})
-        failures = 0 if success else failures + 1
+            record.grasps.append(executed)
+        attempts.append(attempt)
+        failures = 0 if attempt["success"] else failures + 1
         if failures >= cfg.max_failures:
             end = "failures"
             break
@@ -247,6 +226,40 @@ def run_round(catalogue: Catalogue, policy: Any, cfg: LoopConfig, seed: int, ind
             "target_class": target, "targets": int(targets), "attempts": attempts,
             "successes": int(sum(t["success"] for t in attempts)), "end": end,
             "left": list(scene.names)}
+
+
+def _execute(catalogue: Catalogue, cfg: LoopConfig, scene: Any, model: Any, grasps: Grasps,
+             classes: dict[str, int], target: int | None, execute: np.random.SeedSequence
+             ) -> tuple[Any, dict[str, Any], tuple[np.ndarray, np.ndarray, float]]:
+    """The top grasp executed in ``scene`` (moved by the arm's error first, when the config
+    says so), and the scene it leaves: the lifted object gone, the rest settled again, those
+    off the workspace removed. Returns (that scene, the attempt's record, the grasp run)."""
+    from grasp_bench.sensing.clutter import resettle
+    from grasp_bench.simulation.robust import execution_poses
+    from grasp_bench.simulation.scene_trial import scene_trial
+
+    pos, quat, width = grasps.positions[0], grasps.quaternions[0], float(grasps.widths[0])
+    if cfg.execution_error:
+        poses, quats = execution_poses(pos, quat, width, np.random.default_rng(execute),
+                                       RobustConfig(2, cfg.robust.position_error,
+                                                    cfg.robust.rotation_error),
+                                       cfg.gripper, cfg.trial)
+        pos, quat = poses[1], quats[1]
+    trial = scene_trial(model, pos, quat, width, gripper=cfg.gripper, cfg=cfg.trial)
+    grasped = scene.names[trial.grasped]
+    lifted = grasped if trial.success else None
+    success = trial.success and (target is None or classes[grasped] == target)
+    fell: list[str] = []
+    if not trial.infeasible:
+        stay = [i for i, n in enumerate(scene.names) if n != lifted]
+        assert trial.poses is not None
+        before = {n for n, _ in scene.removed}
+        scene = resettle(catalogue, scene, [scene.names[i] for i in stay], trial.poses[stay],
+                         cfg.capture.clutter)
+        fell = sorted({n for n, _ in scene.removed} - before)
+    return scene, {"grasped": grasped, "class": int(classes[grasped]),
+                   "success": bool(success), "lifted": lifted, "infeasible": trial.infeasible,
+                   "disturbed": int(trial.disturbed), "fell": fell}, (pos, quat, width)
 
 
 def _ask(policy: Any, obs: Observation, truth: Truth | None) -> Grasps:

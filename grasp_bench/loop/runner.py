@@ -47,8 +47,8 @@ def _job_file(work: Path, kind: str, seed: int, index: int) -> Path:
 def round_job(args: tuple[str, str, str, str, int, int]) -> dict[str, Any]:
     """Play one round and store it (or read it back when stored); returns its record."""
     from grasp_bench.data.jobs import catalogue_at, finished, save_job
-    from grasp_bench.loop.policy import load_policy
     from grasp_bench.loop.protocol import run_round
+    from grasp_bench.loop.registry import load_policy
 
     cat_dir, work_dir, config_json, policy_json, seed, index = args
     if config_json not in _CONFIGS:
@@ -79,7 +79,7 @@ def run_loop(policy: str, options: dict[str, str], cfg: LoopConfig, out: str | P
     result to ``out``; returns it. ``scheduler`` (an address) or ``client`` (a Dask Client)
     plays the rounds on a Dask cluster."""
     from grasp_bench.data.runner import Runner
-    from grasp_bench.loop.policy import load_policy
+    from grasp_bench.loop.registry import load_policy
     from grasp_bench.objects.catalogue import Catalogue
     from grasp_bench.scoring.loop_scoring import summarise
 
@@ -104,13 +104,15 @@ def run_loop(policy: str, options: dict[str, str], cfg: LoopConfig, out: str | P
 
     catalogue_sha = file_sha256(Path(cat.root) / "manifest.json")
     protocol = cfg.protocol_hash(catalogue_sha)
+    shipped = shipped_protocol_hash(cfg.task, cfg.kind)
     result = {
         "format": FORMAT, "format_version": FORMAT_VERSION, "model": made.name,
         "policy": policy, "options": dict(sorted(options.items())), "settings": settings,
         "privileged": bool(getattr(made, "privileged", False)),
         "task": cfg.task, "kind": cfg.kind,
         "dataset": f"{cfg.name}@{cfg.version}", "split": f"{cfg.task}-{cfg.kind}",
-        "protocol_hash": protocol, "config_hash": cfg.config_hash(),
+        "protocol_hash": protocol, "shipped_protocol": protocol == shipped,
+        "config_hash": cfg.config_hash(),
         "config": cfg.as_dict(), "catalogue_sha256": catalogue_sha,
         "grasp_bench_version": __version__,
         **summarise(records, cfg, protocol), "rounds": records}
@@ -119,6 +121,18 @@ def run_loop(policy: str, options: dict[str, str], cfg: LoopConfig, out: str | P
     text = json.dumps(result, indent=1, allow_nan=False) + "\n"
     write_atomic(out, text)
     return result
+
+
+def shipped_protocol_hash(task: str, kind: str) -> str:
+    """The protocol hash of the shipped preset (loop-default) for ``task`` and ``kind`` with
+    the committed catalogue: a run that has it plays the leaderboard's rounds."""
+    from dataclasses import replace
+
+    from grasp_bench.loop.protocol import load_loop_config
+    from grasp_bench.objects.catalogue import default_catalogue_dir
+
+    cfg = replace(load_loop_config("default"), task=task, kind=kind)
+    return cfg.protocol_hash(file_sha256(default_catalogue_dir() / "manifest.json"))
 
 
 def _sha(text: str) -> str:

@@ -10,9 +10,7 @@ rows: they were measured on the paper's own data, so they carry a source instead
 ``render`` writes ``LEADERBOARD.md`` and ``index.html`` from the entries alone; neither is
 ever edited by hand (a test regenerates them and compares). This module decides what the
 tables say (columns, their order, each cell's text); ``scoring/leaderboard_page.py`` only
-draws the page. ``headline`` makes the README's short table of the headline results, and
-``write_headline`` puts it between the README's ``<!-- headline:start -->`` and
-``<!-- headline:end -->`` markers.
+draws the page; ``scoring/headline.py`` makes the README's short table from the same entries.
 """
 
 from __future__ import annotations
@@ -166,6 +164,8 @@ def make_entry(scores: Sequence[dict[str, Any]], *, seeds: Sequence[int], parame
         "predictions_sha256": [s["predictions_sha256"] for s in scores],
         "command": command, "grasp_bench_version": __version__, "notes": notes,
     }
+    if loop:
+        entry["shipped_protocol"] = all(s.get("shipped_protocol") is True for s in scores)
     validate_entry(entry)
     return entry
 
@@ -231,6 +231,8 @@ def validate_entry(entry: Any, where: str = "entry") -> None:
             raise SchemaError(f"{where}: metrics.{key}.n must equal the number of seeds")
         if m is not None:
             check_seed_fields(m, len(entry["seeds"]), f"{where}: metrics.{key}")
+    if not isinstance(entry.get("shipped_protocol", False), bool):
+        raise SchemaError(f"{where}: 'shipped_protocol' must be true or false")
     reference = entry.get("reference", False)
     if not isinstance(reference, bool):
         raise SchemaError(f"{where}: 'reference' must be true or false")
@@ -285,7 +287,7 @@ def cell_parts(metric: dict[str, Any], rate: bool) -> tuple[str, str | None, str
     return f"{scale * metric['mean']:.{digits}f}{unit}", sd, interval
 
 
-def _cell(metric: dict[str, Any] | None, rate: bool) -> str:
+def cell_text(metric: dict[str, Any] | None, rate: bool) -> str:
     if metric is None:
         return "-"
     value, sd, interval = cell_parts(metric, rate)
@@ -352,7 +354,7 @@ def provenance(dataset: str, rows: list[tuple[Path, dict[str, Any]]]) -> str:
         return ""
     name, _, version = dataset.partition("@")
     if name == LOOP_DATASET:
-        return _loop_provenance(version, rows[0][1]["split"], hashes)
+        return _loop_provenance(rows[0][1]["split"], rows)
     entry = load_registry().entry(name, version)
     if entry is not None and entry.content_hash and hashes == {entry.content_hash}:
         return f"reproducible: `{entry.regenerate}` makes these bits on any x86-64 machine"
@@ -361,23 +363,11 @@ def provenance(dataset: str, rows: list[tuple[Path, dict[str, Any]]]) -> str:
             "rounded differently); kept as the record of what was measured")
 
 
-def shipped_catalogue_sha256() -> str:
-    """The sha256 of the committed catalogue's manifest (a loop protocol's objects)."""
-    from grasp_bench.files import file_sha256
-    from grasp_bench.objects.catalogue import default_catalogue_dir
-
-    return file_sha256(default_catalogue_dir() / "manifest.json")
-
-
-def _loop_provenance(version: str, split: str, hashes: set[str]) -> str:
-    from dataclasses import replace
-
-    from grasp_bench.loop.protocol import load_loop_config
-
+def _loop_provenance(split: str, rows: list[tuple[Path, dict[str, Any]]]) -> str:
+    """A loop table's line: reproducible when every run is of the shipped protocol (its
+    result said so: loop/runner.py compares its protocol hash with loop-default's)."""
     task, _, layout = split.partition("-")
-    cfg = load_loop_config("default")
-    shipped = replace(cfg, task=task, kind=layout)
-    if version == cfg.version and hashes == {shipped.protocol_hash(shipped_catalogue_sha256())}:
+    if all(e.get("shipped_protocol") is True for _, e in rows if not e["reported"]):
         return (f"reproducible: `grasp-bench declutter POLICY --task {task} --scenes {layout}` "
                 "plays these rounds bit for bit on any x86-64 machine")
     return ("not the shipped protocol: its constants or its catalogue differ from the "
@@ -440,8 +430,8 @@ def _row(path: Path, e: dict[str, Any]) -> list[str]:
     seeds = "reported" if e["reported"] else seeds_text(e)
     params = f"{e['parameters']:,}" if e.get("parameters") else "-"
     where = e["source"] if e["reported"] else f"[{path.name}](entries/{path.name})"
-    deciding = [_cell(e["metrics"].get(k), r) for k, _, r in METRICS if k in DECIDING]
-    rest = [_cell(e["metrics"].get(k), r) for k, _, r in _REST]
+    deciding = [cell_text(e["metrics"].get(k), r) for k, _, r in METRICS if k in DECIDING]
+    rest = [cell_text(e["metrics"].get(k), r) for k, _, r in _REST]
     return [label(e), *deciding, seeds, kind(e), *rest, params, where]
 
 
@@ -560,88 +550,3 @@ def render(entries_dir: str | Path, out_dir: str | Path) -> list[Path]:
     write_atomic(md_path, markdown(tables))
     write_atomic(html_path, page(page_columns(), page_tables(tables), INTRO, LEDE))
     return [md_path, html_path]
-
-
-#: The rows of the README's headline table: each model as the README names it, in order.
-HEADLINE_MODELS = (
-    ("oracle", "oracle (the labels)"),
-    ("graspcaps-pointwise", "per-point GraspCaps"),
-    ("ablated-pointwise", "per-point ablated"),
-    ("graspcaps", "faithful GraspCaps"),
-    ("ablated", "faithful ablated"),
-    ("heuristic", "heuristic (a top-down rule)"),
-    ("constant", "constant"),
-    ("random", "random"),
-)
-HEADLINE_START, HEADLINE_END = "<!-- headline:start -->", "<!-- headline:end -->"
-
-
-def _newest(entries: list[tuple[Path, dict[str, Any]]], name: str, split: str) -> str:
-    """NAME@VERSION of the newest version of dataset ``name`` with measured entries on
-    ``split`` (the thesis' reported rows name the paper's data, not a version of ours)."""
-    versions = {e["dataset"] for _, e in entries if not e["reported"] and e["split"] == split
-                and e["dataset"].partition("@")[0] == name}
-    if not versions:
-        found = sorted({e["dataset"] for _, e in entries if not e["reported"]})
-        raise SchemaError(f"no measured entry on {name}, split {split}, to make the headline "
-                          f"table from; the entries hold {', '.join(found) or 'none'}")
-    return max(versions, key=lambda d: tuple(int(v) for v in d.partition("@")[2].split(".")))
-
-
-def _without_interval(metric: dict[str, Any] | None) -> dict[str, Any] | None:
-    """A metric of an entry without its 95 % interval."""
-    return None if metric is None else {f: v for f, v in metric.items() if f != "ci95"}
-
-
-def headline(entries_dir: str | Path, dataset: str = "grasp_bench-thesis", split: str = "test",
-             link: str = "leaderboard/LEADERBOARD.md") -> str:
-    """The README's headline table, in Markdown, made from the entries alone: the newest
-    measured version of ``dataset``, split ``split``, one row per model of HEADLINE_MODELS
-    that has an entry there (the one of most seeds, then first by file name), its physics
-    success, robust success and classification as mean ± sd over its seeds; under it a line
-    linking ``link`` (the whole leaderboard, from the file the table goes in)."""
-    entries = load_entries(entries_dir)
-    spec = _newest(entries, dataset, split)
-    mine = [(p, e) for p, e in entries
-            if not e["reported"] and (e["dataset"], e["split"]) == (spec, split)]
-    shown = [(k, lbl, r) for k, lbl, r in METRICS if k in DECIDING[:3]]
-    md = ["| model | seeds | " + " | ".join(lbl for _, lbl, _ in shown) + " |",
-          "|---|---|" + "---|" * len(shown)]
-    clouds = set()
-    for model, name in HEADLINE_MODELS:
-        rows = sorted((e for _, e in mine if e["model"] == model),
-                      key=lambda e: -len(e["seeds"]))
-        if not rows:
-            continue
-        e = rows[0]
-        clouds.add(e["clouds"])
-        preset = f" ({e['preset']})" if e.get("preset") else ""
-        # Intervals stay on the leaderboard: the headline is mean ± sd over seeds.
-        cells = [_cell(_without_interval(e["metrics"].get(k)), r) for k, _, r in shown]
-        md.append(f"| {name}{preset} | {len(e['seeds'])} | " + " | ".join(cells) + " |")
-    name, _, version = spec.partition("@")
-    size = f"{clouds.pop():,} clouds" if len(clouds) == 1 else "clouds"
-    md += ["", f"{name} {version}, split {split} ({size}); mean ± sd over training seeds. "
-               f"Every metric, the 95 % intervals and every dataset version: "
-               f"[{link}]({link})."]
-    return "\n".join(md) + "\n"
-
-
-def write_headline(markdown_file: str | Path, entries_dir: str | Path, **options: str) -> bool:
-    """Replace what lies between ``<!-- headline:start -->`` and ``<!-- headline:end -->`` in
-    ``markdown_file`` by ``headline(entries_dir, **options)``; True if the file changed.
-    A file without exactly one pair of markers, in that order, is refused (SchemaError)."""
-    from grasp_bench.files import write_atomic
-
-    path = Path(markdown_file)
-    text = path.read_text(encoding="utf-8")
-    start, end = text.find(HEADLINE_START), text.find(HEADLINE_END)
-    if (text.count(HEADLINE_START), text.count(HEADLINE_END)) != (1, 1) or end < start:
-        raise SchemaError(f"{path}: no headline block; put one line {HEADLINE_START} and, "
-                          f"below it, one line {HEADLINE_END} where the table goes")
-    new = (text[:start + len(HEADLINE_START)] + "\n" + headline(entries_dir, **options)
-           + text[end:])
-    if new == text:
-        return False
-    write_atomic(path, new)
-    return True
