@@ -325,7 +325,7 @@ def test_the_command_plays_compares_and_enters(tmp_path, monkeypatch):
     assert entry["shipped_protocol"] is False and "not the shipped protocol" in table
     shipped = {**entry, "shipped_protocol": True}
     assert _loop_provenance("declutter-packed", [(Path("e.json"), shipped)]).startswith(
-        "reproducible: `grasp-bench declutter POLICY --task declutter --scenes packed`")
+        "the shipped protocol: `grasp-bench declutter POLICY --task declutter --scenes packed`")
     from grasp_bench.loop.runner import shipped_protocol_hash
 
     default = dataclasses.replace(load_loop_config("default"), kind="packed")

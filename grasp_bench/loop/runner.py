@@ -1,7 +1,8 @@
 """A loop run: every round of every protocol seed a job, each written to the run's work folder
 (``OUT.work/jobs/round-KIND-SEED-ROUND.npz``) as it finishes, so that a run stopped (kill -9
-included) and started again plays only the rounds that are missing; the result is the same
-bytes on 1 or N workers or a Dask cluster, as each round depends on its identity alone.
+included) and started again plays only the rounds that are missing. Each round is seeded by its
+identity alone; a run on one worker repeats bit for bit, but a round can still depend on what
+ran before it in its process (docs/stages/loop.md#what-is-left).
 
 The result (``OUT``, JSON): the policy and its options, the config whole (every constant of
 the protocol), each round's record and the summary of scoring/loop_scoring.py. It holds no

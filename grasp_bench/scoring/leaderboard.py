@@ -368,8 +368,9 @@ def _loop_provenance(split: str, rows: list[tuple[Path, dict[str, Any]]]) -> str
     result said so: loop/runner.py compares its protocol hash with loop-default's)."""
     task, _, layout = split.partition("-")
     if all(e.get("shipped_protocol") is True for _, e in rows if not e["reported"]):
-        return (f"reproducible: `grasp-bench declutter POLICY --task {task} --scenes {layout}` "
-                "plays these rounds bit for bit on any x86-64 machine")
+        return (f"the shipped protocol: `grasp-bench declutter POLICY --task {task} --scenes "
+                f"{layout}` plays these rounds (bit for bit on one worker; on several, a few "
+                "rounds may differ: docs/stages/loop.md#what-is-left)")
     return ("not the shipped protocol: its constants or its catalogue differ from the "
             "loop-default preset's and the committed catalogue (see each entry's command)")
 
