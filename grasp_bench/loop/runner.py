@@ -1,8 +1,8 @@
 """A loop run: every round of every protocol seed a job, each written to the run's work folder
 (``OUT.work/jobs/round-KIND-SEED-ROUND.npz``) as it finishes, so that a run stopped (kill -9
 included) and started again plays only the rounds that are missing. Each round is seeded by its
-identity alone; a run on one worker repeats bit for bit, but a round can still depend on what
-ran before it in its process (docs/stages/loop.md#what-is-left).
+identity and starts in a fresh trial world, so that it does not depend on what its worker ran
+before (docs/stages/loop.md#runs-resumption-workers).
 
 The result (``OUT``, JSON): the policy and its options, the config whole (every constant of
 the protocol), each round's record and the summary of scoring/loop_scoring.py. It holds no
@@ -58,6 +58,11 @@ def round_job(args: tuple[str, str, str, str, int, int]) -> dict[str, Any]:
     out = _job_file(Path(work_dir), cfg.kind, seed, index)
     if (done := finished(out)) is not None:
         return json.loads(str(done["record"]))
+    from grasp_bench.simulation.rig import clear_worlds
+
+    # A fresh trial world a round: a reused one carries state from the rounds before it in
+    # this process, which moved a trial's outcome in the last digits (docs/stages/loop.md).
+    clear_worlds()
     if policy_json not in _POLICIES:
         spec = json.loads(policy_json)
         _POLICIES[policy_json] = load_policy(spec["policy"], spec["options"])

@@ -369,8 +369,8 @@ def _loop_provenance(split: str, rows: list[tuple[Path, dict[str, Any]]]) -> str
     task, _, layout = split.partition("-")
     if all(e.get("shipped_protocol") is True for _, e in rows if not e["reported"]):
         return (f"the shipped protocol: `grasp-bench declutter POLICY --task {task} --scenes "
-                f"{layout}` plays these rounds (bit for bit on one worker; on several, a few "
-                "rounds may differ: docs/stages/loop.md#what-is-left)")
+                f"{layout}` plays these rounds (these runs predate the fresh trial world a "
+                "round: a rerun may differ in a few rounds, docs/stages/loop.md#what-is-left)")
     return ("not the shipped protocol: its constants or its catalogue differ from the "
             "loop-default preset's and the committed catalogue (see each entry's command)")
 
