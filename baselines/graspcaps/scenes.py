@@ -61,7 +61,7 @@ def train_scenes(dataset: str | Path, cfg: TrainConfig, model: str, device: str 
                  ) -> tuple[GraspNet, dict[str, Any]]:
     """Train ``model`` on the train scenes of a clutter ``dataset``; returns the network and
     a record (each epoch's mean loss terms, the time, the environment)."""
-    from .train import environment, net_for
+    from .train import environment, net_for, train_epochs
 
     if cfg.threads:
         torch.set_num_threads(cfg.threads)
@@ -78,20 +78,8 @@ def train_scenes(dataset: str | Path, cfg: TrainConfig, model: str, device: str 
         generator=torch.Generator().manual_seed(cfg.seed))
     curves: list[dict[str, Any]] = []
     net.train()
-    for epoch in progress(range(cfg.stage1_epochs), desc="train scenes", unit="epoch"):
-        sums: dict[str, float] = {}
-        n = 0
-        for batch in loader:
-            batch = {k: v.to(device) for k, v in batch.items()}
-            terms = scene_loss(net(batch["points"]), batch, cfg.width_unit)
-            opt.zero_grad()
-            terms["loss"].backward()
-            opt.step()
-            for k, v in terms.items():
-                sums[k] = sums.get(k, 0.0) + v.item() * len(batch["points"])
-            n += len(batch["points"])
-        curves.append({"stage": "scenes", "epoch": epoch + 1,
-                       "train": {k: v / max(n, 1) for k, v in sums.items()}})
+    train_epochs(net, loader, opt, cfg.stage1_epochs, device, "scenes", [], curves,
+                 loss_of=lambda batch: scene_loss(net(batch["points"]), batch, cfg.width_unit))
     net.eval()
     return net, {"curves": curves, "train_scenes": len(data),
                  "train_s": round(time.perf_counter() - t0, 1),

@@ -97,16 +97,23 @@ def _measure(net: GraspNet, loader: Any, device: str, width_unit: float = 1.0
     return out_terms
 
 
-def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc: str,
-            history: list[float], curves: list[dict[str, Any]] | None = None,
-            watch: Any = None, forward: Any = None, width_unit: float = 1.0,
-            after: Callable[[int], dict[str, Any] | None] | None = None) -> None:
+def train_epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str,
+                 desc: str, history: list[float], curves: list[dict[str, Any]] | None = None,
+                 watch: Any = None, forward: Any = None, width_unit: float = 1.0,
+                 after: Callable[[int], dict[str, Any] | None] | None = None,
+                 loss_of: Callable[[dict[str, Any]], dict[str, Any]] | None = None) -> None:
     """Train ``epochs`` epochs; ``history`` gets each epoch's mean loss, ``curves`` (if
     given) each epoch's mean training terms and, on ``watch``, held-out terms and accuracy.
     ``forward`` is the callable run on a batch (``net``, or its torch.compile'd form);
-    ``after`` is called with each epoch (1-based) and what it returns joins the curve."""
+    ``after`` is called with each epoch (1-based) and what it returns joins the curve;
+    ``loss_of`` maps a batch to its loss terms (default: the thesis' loss on single objects;
+    scenes.py passes the per-point scene loss)."""
     use_amp = device.startswith("cuda")
     forward = net if forward is None else forward
+    if loss_of is None:
+        def loss_of(batch: dict[str, Any]) -> dict[str, Any]:
+            return total_loss(forward(batch["points"], batch["class_id"]), batch,
+                              net.capsules, width_unit)
     for epoch in progress(range(epochs), desc=f"train {desc}", unit="epoch"):
         sums: dict[str, float] = {}
         n = 0
@@ -114,8 +121,7 @@ def _epochs(net: GraspNet, loader: Any, opt: Any, epochs: int, device: str, desc
             batch = {k: v.to(device) for k, v in batch.items()}
             # Mixed precision on CUDA in bfloat16: float32's range, so no loss scaling.
             with torch.autocast("cuda", dtype=torch.bfloat16, enabled=use_amp):
-                out = forward(batch["points"], batch["class_id"])
-                terms = total_loss(out, batch, net.capsules, width_unit)
+                terms = loss_of(batch)
             opt.zero_grad()
             terms["loss"].backward()
             opt.step()
@@ -211,8 +217,9 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
     opt = torch.optim.Adam(net.parameters(), lr=cfg.lr)
     net.train()
     forward = torch.compile(net) if cfg.compile and device.startswith("cuda") else net
-    _epochs(net, _loader(recog, cfg.batch, True, cfg.seed, held), opt, cfg.stage1_epochs,
-            device, "stage 1", history1, curves, watch, forward, cfg.width_unit)
+    train_epochs(net, _loader(recog, cfg.batch, True, cfg.seed, held), opt,
+                 cfg.stage1_epochs, device, "stage 1", history1, curves, watch, forward,
+                 cfg.width_unit)
     # Stage 2: features and capsules frozen (batch-norm statistics too), heads trained.
     frozen = [net.features] + ([net.caps] if capsules else [net.classifier])
     for m in frozen:
@@ -229,8 +236,9 @@ def train(dataset: str | Path, cfg: TrainConfig, model: str, device: str = "cpu"
         return check(net, epoch) if check is not None and check.due(epoch, last) else None
 
     if len(grasping):
-        _epochs(net, _loader(grasping, cfg.batch, True, cfg.seed + 1, held), opt, last,
-                device, "stage 2", history2, curves, watch, forward, cfg.width_unit, after)
+        train_epochs(net, _loader(grasping, cfg.batch, True, cfg.seed + 1, held), opt,
+                     last, device, "stage 2", history2, curves, watch, forward, cfg.width_unit,
+                     after)
     chosen = check.choose(net) if check is not None else {}
     net.eval()
     record = {"stage1_loss": history1, "stage2_loss": history2,
