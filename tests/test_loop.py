@@ -322,10 +322,11 @@ def test_the_command_plays_compares_and_enters(tmp_path, monkeypatch):
     table = (tmp_path / "LEADERBOARD.md").read_text()
     assert "## grasp_bench-loop@0.1.0, split declutter-packed" in table
     # 2 objects a round is not the shipped protocol's 5: the table says so
-    assert entry["shipped_protocol"] is False and "not the shipped protocol" in table
+    assert entry["shipped_protocol"] is False and "Protocol: not the shipped one" in table
+    assert f"| 1; {entry['clouds']} rounds |" in table  # a loop row says how many it played
     shipped = {**entry, "shipped_protocol": True}
     assert _loop_provenance("declutter-packed", [(Path("e.json"), shipped)]).startswith(
-        "the shipped protocol: `grasp-bench declutter POLICY --task declutter --scenes packed`")
+        "the shipped one, `grasp-bench declutter POLICY --task declutter --scenes packed`")
     from grasp_bench.loop.runner import shipped_protocol_hash
 
     default = dataclasses.replace(load_loop_config("default"), kind="packed")

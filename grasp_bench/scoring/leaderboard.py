@@ -368,10 +368,11 @@ def _loop_provenance(split: str, rows: list[tuple[Path, dict[str, Any]]]) -> str
     result said so: loop/runner.py compares its protocol hash with loop-default's)."""
     task, _, layout = split.partition("-")
     if all(e.get("shipped_protocol") is True for _, e in rows if not e["reported"]):
-        return (f"the shipped protocol: `grasp-bench declutter POLICY --task {task} --scenes "
-                f"{layout}` plays these rounds (these runs predate the fresh trial world a "
-                "round: a rerun may differ in a few rounds, docs/stages/loop.md#what-is-left)")
-    return ("not the shipped protocol: its constants or its catalogue differ from the "
+        return (f"the shipped one, `grasp-bench declutter POLICY --task {task} --scenes "
+                f"{layout}` plays these rounds (the reference rows' runs predate the fresh "
+                "trial world a round: a rerun may differ in a few rounds, "
+                "docs/stages/loop.md#what-is-left)")
+    return ("not the shipped one: its constants or its catalogue differ from the "
             "loop-default preset's and the committed catalogue (see each entry's command)")
 
 
@@ -429,6 +430,8 @@ def seeds_text(e: dict[str, Any]) -> str:
 def _row(path: Path, e: dict[str, Any]) -> list[str]:
     """One entry's cells in LEADERBOARD.md, in the order of its heading."""
     seeds = "reported" if e["reported"] else seeds_text(e)
+    if e["split"] in LOOP_SPLITS and not e["reported"]:
+        seeds += f"; {e['clouds']:,} rounds"
     params = f"{e['parameters']:,}" if e.get("parameters") else "-"
     where = e["source"] if e["reported"] else f"[{path.name}](entries/{path.name})"
     deciding = [cell_text(e["metrics"].get(k), r) for k, _, r in METRICS if k in DECIDING]
@@ -455,7 +458,8 @@ def markdown(tables: list[tuple[str, str, list[tuple[Path, dict[str, Any]]]]]) -
     for dataset, split, rows in tables:
         md += [f"## {dataset}, split {split}", ""]
         line = provenance(dataset, rows)
-        md += [f"Dataset {line}.", ""] if line else []
+        what = "Protocol:" if split in LOOP_SPLITS else "Dataset"
+        md += [f"{what} {line}.", ""] if line else []
         keep = shown(rows)
         head = [h for h, k in zip(_HEAD, keep, strict=True) if k]
         md += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
