@@ -517,3 +517,19 @@ def _cli(*args):
     from grasp_bench.cli import main
 
     return CliRunner().invoke(main, list(args))
+
+
+def test_every_shipped_preset_loads_and_a_clutter_one_reads_the_scene_capture():
+    """A preset that does not load would fail only when someone trains with it; a clutter
+    preset must read as many points as the loop's scene capture gives (scenes._check)."""
+    from baselines.graspcaps.config import PRESETS, load_preset
+    from grasp_bench.sensing.scene_capture import load_scene_capture_config
+
+    points = load_scene_capture_config("default").preprocess.n_points
+    names = sorted(p.stem for p in PRESETS.glob("*.toml"))
+    assert {"clutter-cpu", "clutter-tiny", "cpu", "thesis"} <= set(names)
+    for name in names:
+        cfg = load_preset(name)
+        assert cfg.net.segment == name.startswith("clutter-"), name
+        if cfg.net.segment:
+            assert cfg.net.points == points, name
