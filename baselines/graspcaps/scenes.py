@@ -239,6 +239,8 @@ def run_scenes(model: str, preset: str, dataset: str | Path, out: str | Path,
             "parameters": sum(p.numel() for p in net.parameters()),
             "train_scenes": record["train_scenes"], "train_s": record["train_s"],
             "last_epoch": {k: round(v, 4) for k, v in last.items()},
+            "curves": [{k: round(v, 4) for k, v in c["train"].items()}
+                       for c in record["curves"]],
             "predictions": predictions, "predict_s": round(time.perf_counter() - t0, 1),
             "loop": f"grasp-bench declutter {model} --option checkpoint={ckpt}",
             "environment": record["environment"]}

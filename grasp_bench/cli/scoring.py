@@ -147,8 +147,9 @@ def _scene_table(r: dict[str, Any]) -> str:
 @json_option
 def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int,
                 catalogue_dir: Path | None, out: Path | None, as_json: bool) -> None:
-    """Compare two models on the same clouds: A and B are predictions files (scored here) or
-    score JSON files (`score --out FILE`)."""
+    """Compare two models on the same clouds, paired: A and B are predictions files (scored
+    here), score JSON files (`score --out FILE`) or loop results (`declutter`, the same
+    rounds)."""
     from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.h5io import read_attrs
     from grasp_bench.data.runner import Runner
