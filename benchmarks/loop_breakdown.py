@@ -13,7 +13,9 @@ import sys
 from collections import Counter
 from pathlib import Path
 
-import grasp_bench  # noqa: F401  (before numpy: the pinned kernels)
+import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
+
+# isort: split
 from grasp_bench.classes import CLASSES
 
 

@@ -486,13 +486,11 @@ def test_a_per_point_network_trains_on_clutter_scenes_and_plays_in_the_loop(
     x = torch.as_tensor(normalise_points(cloud)[None])
     with torch.no_grad():
         labels = net(x)["point_class"][0].argmax(dim=1).numpy()
-    absent = sorted(set(range(8)) - set(labels.tolist()))
-    if absent:
-        assert len(scene_grasps(net, cfg, cloud, target_class=absent[0])) == 0
-    present = [c for c in set(labels.tolist()) if c < 8]
-    if present:
-        g = scene_grasps(net, cfg, cloud, target_class=present[0])
-        assert len(g) <= cfg.top_k
+    # (a class no point is called: test_the_target_task_falls_back_to_the_likeliest_points)
+    present = sorted(c for c in set(labels.tolist()) if c < 8)
+    assert present, "a trained network calls some point an object"
+    g = scene_grasps(net, cfg, cloud, target_class=present[0])
+    assert 0 < len(g) <= cfg.top_k
     # the wrong network, a preset without a per-point class, a non-checkpoint: one line each
     r = _cli("declutter", "ablated-pointwise", "--option", f"checkpoint={ckpt}", "--rounds",
              "1", "--seeds", "0", "--out", str(tmp_path / "x.json"))
@@ -533,3 +531,44 @@ def test_every_shipped_preset_loads_and_a_clutter_one_reads_the_scene_capture():
         assert cfg.net.segment == name.startswith("clutter-"), name
         if cfg.net.segment:
             assert cfg.net.points == points, name
+
+
+def test_the_target_task_falls_back_to_the_likeliest_points_of_the_target():
+    """No point's most likely class is the target: with target_points > 0 the grasps are at
+    the points likeliest to be of it, with 0 there is no grasp (scenes.scene_grasps)."""
+    import dataclasses
+
+    import torch
+
+    from baselines.graspcaps.config import load_preset
+    from baselines.graspcaps.scenes import scene_grasps
+
+    cfg = load_preset("clutter-tiny")
+    n = cfg.net.points
+    rng = np.random.default_rng(0)
+    # Two boxes on a table: points x < 0 belong to the left one, which the net calls class 1
+    # and, second likeliest, class 3; the right one class 2, class 3 far less likely.
+    pts = np.c_[rng.uniform(-0.1, 0.1, n), rng.uniform(-0.03, 0.03, n),
+                rng.uniform(0.0, 0.04, n)]
+    left = pts[:, 0] < 0
+    logits = np.full((n, 9), -9.0, np.float32)
+    logits[left, 1], logits[left, 3] = 3.0, 1.0
+    logits[~left, 2], logits[~left, 3] = 3.0, -2.0
+
+    class Fixed(torch.nn.Module):
+        def forward(self, x):
+            q = torch.zeros(1, n, 4)
+            q[..., 0] = 1.0
+            return {"point_class": torch.as_tensor(logits)[None], "quality": torch.ones(1, n),
+                    "quaternion": q, "width": torch.full((1, n), 0.05),
+                    "offset": torch.zeros(1, n)}
+
+    net = Fixed()
+    g = scene_grasps(net, cfg, pts, target_class=3)
+    assert 0 < len(g) <= cfg.top_k
+    # the candidates are the left box's points: every grasp centre lies over it
+    assert (g.positions[:, 0] < 0.01).all()
+    none = scene_grasps(net, dataclasses.replace(cfg, target_points=0), pts, target_class=3)
+    assert len(none) == 0
+    # a class some point is called: only those points, as before
+    assert (scene_grasps(net, cfg, pts, target_class=2).positions[:, 0] > -0.01).all()

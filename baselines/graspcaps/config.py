@@ -48,6 +48,13 @@ class TrainConfig:
     #: fingers asks (selection.centred); false opens it for what the cloud shows alone
     #: (docs/measurements/2026-12-22-seed-robustness.md#where-the-failing-seed-grasps).
     predicted_width: bool = True
+    #: The target task on clutter scenes (scenes.py): when no point's most likely class is the
+    #: target, the points the network finds likeliest to be of it, this many, are the grasp
+    #: candidates; 0 returns no grasp then. 32: on clutter test scenes a trained clutter-cpu
+    #: network called no point the target in 10 of 40, and its 32 likeliest points were of
+    #: the target 56 % of the time, as its argmax points were 55 %
+    #: (docs/measurements/2026-12-22-loop-baselines.md#the-segmentation).
+    target_points: int = 32
     #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
     #: it: batch norm is in eval mode).
     batch_predict: int = 32

@@ -7,7 +7,8 @@ What changes from single objects, and why:
 - **Each point's class** (``NetConfig.segment``): a scene holds several classes, so the
   cloud's class of the thesis becomes a per-point one, the table a ninth; the per-point heads
   read every capsule (no single capsule is the scene's). It is the segmentation the target
-  task reads: only points predicted of the target class are grasp candidates.
+  task reads: only points predicted of the target class are grasp candidates (none such: the
+  points likeliest to be of it, ``TrainConfig.target_points``).
 - **One stage**: the thesis' first stage learns the capsules from the cloud's class, which a
   scene does not have; here the whole network learns the per-point class, the reconstruction
   and the grasp terms at once (loss.scene_loss), ``stage1_epochs`` epochs.
@@ -91,8 +92,9 @@ def scene_grasps(net: GraspNet, cfg: TrainConfig, points: np.ndarray,
                  fallback: bool = False) -> Grasps:
     """The network's ranked grasps for one scene cloud (n, 3) world frame: the points it
     calls an object (of ``target_class`` when given) are the candidates, the best by
-    smoothed predicted fitness first (predict.choose). None such: no grasp, or with
-    ``fallback`` every point a candidate (a predictions file answers every scene)."""
+    smoothed predicted fitness first (predict.choose). No point called the target: its
+    ``cfg.target_points`` likeliest points. None such: no grasp, or with ``fallback`` every
+    point a candidate (a predictions file answers every scene)."""
     pts = np.asarray(points, dtype=np.float64)
     if len(pts) != cfg.net.points:
         raise GraspBenchError(f"the network reads {cfg.net.points} points, the capture has "
@@ -104,6 +106,12 @@ def scene_grasps(net: GraspNet, cfg: TrainConfig, points: np.ndarray,
     label = out["point_class"].argmax(axis=1)
     table = out["point_class"].shape[1] - 1
     mine = label == target_class if target_class is not None else label != table
+    if target_class is not None and not mine.any() and cfg.target_points > 0:
+        # No point called the target: its likeliest points (TrainConfig.target_points).
+        logits = out["point_class"].astype(np.float64)
+        share = logits[:, target_class] - np.logaddexp.reduce(logits, axis=1)
+        mine = np.zeros(len(pts), bool)
+        mine[np.argsort(-share, kind="stable")[:cfg.target_points]] = True
     if not mine.any():
         if not fallback:
             return Grasps.none()

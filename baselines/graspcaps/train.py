@@ -330,7 +330,8 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
 
 
 #: The preset fields ``run``'s ``selection`` may replace: prediction only, never training.
-SELECTION_FIELDS = ("candidates", "top_k", "tip_drop", "centre_weight", "predicted_width")
+SELECTION_FIELDS = ("candidates", "top_k", "tip_drop", "centre_weight", "predicted_width",
+                    "target_points")
 
 
 def with_selection(cfg: TrainConfig, selection: dict[str, str]) -> TrainConfig:
