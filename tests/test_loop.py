@@ -346,3 +346,43 @@ def test_the_example_policy_runs_in_the_loop(monkeypatch, tmp_path):
     result = json.loads(out.read_text())
     assert result["model"] == "highest-point" and result["options"] == {"radius": "0.05"}
     assert result["rounds"][0]["attempts"]
+
+
+TORCH_POLICY = '''
+import torch
+
+from grasp_bench.api import Grasps
+
+
+class TorchPolicy:
+    name = "torchy"
+
+    def __init__(self):
+        torch.set_num_threads(2)
+        self.w = torch.ones(2_000_000) * 2.0  # torch's OpenMP threads, where it is made
+
+    def __call__(self, obs):
+        float((self.w * 2.0).sum())
+        return Grasps.none()
+
+
+def make(**options):
+    return TorchPolicy()
+'''
+
+
+def test_a_policy_that_ran_torch_in_the_parent_plays_on_two_workers(tmp_path):
+    """The command makes the policy once before the pool starts (to check its name and
+    options): a network's loading runs torch's OpenMP threads there, and a forked worker
+    then hung at its first parallel loop; spawned workers do not."""
+    import subprocess
+    import sys
+
+    (tmp_path / "torchy.py").write_text(TORCH_POLICY)
+    cli = Path(sys.executable).parent / "grasp-bench"
+    proc = subprocess.run([str(cli), "declutter", "torchy:make", "--rounds", "2", "--seeds",
+                           "0", "--objects", "2", "--workers", "2", "--out", "r.json"],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    rounds = json.loads((tmp_path / "r.json").read_text())["rounds"]
+    assert [r["end"] for r in rounds] == ["no grasp", "no grasp"]

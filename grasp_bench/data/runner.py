@@ -27,13 +27,17 @@ class _Pinned:
 
 
 class Runner:
-    """Runs jobs on a local process pool (``workers``) or a Dask cluster (``scheduler``)."""
+    """Runs jobs on a local process pool (``workers``) or a Dask cluster (``scheduler``).
+    ``spawn`` starts the local workers as fresh interpreters instead of forks of this one:
+    for jobs that run someone else's code, as a fork of a process that has run torch's
+    OpenMP threads hangs at its first parallel loop (pytorch/pytorch#17199)."""
 
     def __init__(self, workers: int = 1, scheduler: str | None = None,
-                 client: Any = None):
+                 client: Any = None, spawn: bool = False):
         from grasp_bench.determinism import require_pinned
 
         require_pinned()  # the parent assembles and ranks too
+        self.spawn = spawn
         self.workers = workers
         self.scheduler = scheduler
         self.client = client
@@ -56,7 +60,10 @@ class Runner:
         from concurrent.futures import ProcessPoolExecutor
 
         if self._pool is None:
-            self._pool = ProcessPoolExecutor(self.workers)
+            import multiprocessing
+
+            context = multiprocessing.get_context("spawn") if self.spawn else None
+            self._pool = ProcessPoolExecutor(self.workers, mp_context=context)
         return list(progress(self._pool.map(fn, jobs), total=len(jobs), desc=desc))
 
     def _dask(self, fn: Callable[[Any], Any], jobs: Sequence[Any], desc: str) -> list[Any]:

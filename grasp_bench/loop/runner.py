@@ -100,7 +100,8 @@ def run_loop(policy: str, options: dict[str, str], cfg: LoopConfig, out: str | P
     jobs = [(str(cat.root), str(work), config_json, policy_json, seed, index)
             for seed in cfg.seeds for index in range(cfg.rounds)]
     t0 = time.perf_counter()
-    runner = Runner(workers, scheduler, client)
+    # Spawned workers: a policy may have run torch (or any OpenMP code) in this process.
+    runner = Runner(workers, scheduler, client, spawn=True)
     try:
         records = runner.map(round_job, jobs, desc=f"{cfg.task} {cfg.kind} {policy}")
     finally:
