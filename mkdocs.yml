@@ -76,6 +76,7 @@ nav:
       - Leaderboard: leaderboard/LEADERBOARD.md
       - Measurements:
           - measurements/index.md
+          - measurements/2026-12-22-loop-baselines.md
           - measurements/2026-12-22-loop.md
           - measurements/2026-12-22-clutter.md
           - measurements/2026-12-22-seed-robustness.md
