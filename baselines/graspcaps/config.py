@@ -50,10 +50,10 @@ class TrainConfig:
     predicted_width: bool = True
     #: The target task on clutter scenes (scenes.py): when no point's most likely class is the
     #: target, the points the network finds likeliest to be of it, this many, are the grasp
-    #: candidates; 0 returns no grasp then. 32: on clutter test scenes a trained clutter-cpu
-    #: network called no point the target in 10 of 40, and its 32 likeliest points were of
-    #: the target 56 % of the time, as its argmax points were 55 %
-    #: (docs/measurements/2026-12-22-loop-baselines.md#the-segmentation).
+    #: candidates; 0 returns no grasp then. Measured on 200 clutter test scenes: a
+    #: clutter-cpu GraspCaps (seed 0) called no point the target in 95, and its 32 likeliest
+    #: points were of the target 48 % of the time, against the target's 31 % share of the
+    #: points (docs/measurements/2026-12-22-loop-baselines.md#segmentation).
     target_points: int = 32
     #: Clouds a forward pass of prediction takes at once (a cloud's outputs do not depend on
     #: it: batch norm is in eval mode).
