@@ -335,7 +335,8 @@ def test_select_replaces_only_selection_settings_with_one_line_errors(trained, t
     assert r.exit_code == 0, r.output
     report = json.loads(r.output)
     assert report["selection"] == {"candidates": 64, "top_k": 5, "tip_drop": 0.0,
-                                   "centre_weight": 1.0, "predicted_width": True}
+                                   "centre_weight": 1.0, "predicted_width": True,
+                                   "target_points": 32}
     # Without the predicted width the gripper opens for what the cloud shows, never wider.
     widths = {}
     for flag in ("true", "false"):

@@ -314,7 +314,8 @@ def _baselines() -> dict[str, Any]:
 @seed_option("Training seed (default: the preset's); names the output files.", default=None)
 @click.option("--select", "select", multiple=True, metavar="KEY=VALUE",
               help="Replace a grasp selection setting of the preset for the prediction "
-                   "(candidates, top_k, tip_drop, centre_weight; repeatable), e.g. "
+                   "(candidates, top_k, tip_drop, centre_weight, predicted_width, "
+                   "target_points; repeatable), e.g. "
                    "--select tip_drop=0 --select centre_weight=1.")
 @click.option("--threads", type=click.IntRange(min=1), default=None, metavar="N",
               help="torch's thread count for training and prediction (default: the preset's, "
