@@ -63,6 +63,7 @@ nav:
       - Data: stages/data.md
       - Clutter scenes: stages/clutter.md
       - In the loop: stages/loop.md
+      - Generalisation tracks: stages/tracks.md
       - Scoring: stages/scoring.md
       - Baselines: stages/baselines.md
   - Reference:
@@ -76,6 +77,8 @@ nav:
       - Leaderboard: leaderboard/LEADERBOARD.md
       - Measurements:
           - measurements/index.md
+          - measurements/2026-12-25-tracks.md
+          - measurements/2026-12-25-loop-references.md
           - measurements/2026-12-22-loop-baselines.md
           - measurements/2026-12-22-loop.md
           - measurements/2026-12-22-clutter.md

@@ -26,6 +26,7 @@ def _batch(b: int, n: int) -> dict[str, torch.Tensor]:
             "class_id": torch.randint(0, 8, (b,), generator=g),
             "quaternion": torch.nn.functional.normalize(torch.randn(b, n, 4, generator=g), dim=-1),
             "width": torch.rand(b, n, generator=g) * 0.1, "fitness": torch.rand(b, n, generator=g),
+            "offset": torch.rand(b, n, generator=g) * 0.02,
             "labelled": torch.rand(b, n, generator=g) < 0.1,
             "annealed": torch.rand(b, n, generator=g) < 0.12}
 

@@ -31,7 +31,7 @@ from grasp_bench.errors import (
     SchemaError,
     SplitError,
 )
-from grasp_bench.files import write_atomic
+from grasp_bench.files import file_sha256, json_text, write_atomic
 from grasp_bench.images import save_figure
 from grasp_bench.labelling.fitness import FitnessConfig, centre_factor
 from grasp_bench.labelling.starts import WIDTH_MARGIN
@@ -69,5 +69,5 @@ __all__ = [  # noqa: RUF022 (grouped by what a model does, not sorted)
     # The errors every function raises: one line each, GraspBenchError their base.
     "ConfigError", "GraspBenchError", "MissingDependencyError", "SchemaError", "SplitError",
     # Files, pictures, progress and settings a model's run writes and reads.
-    "load_toml", "progress", "save_figure", "write_atomic",
+    "file_sha256", "json_text", "load_toml", "progress", "save_figure", "write_atomic",
 ]

@@ -32,12 +32,14 @@ PRESET_DIR = Path(__file__).with_name("presets")
 
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file, turning a missing or malformed file into a one-line ConfigError."""
+    from grasp_bench.errors import GraspBenchError
+    from grasp_bench.files import read_bytes_capped
+
     path = Path(path)
     try:
-        with path.open("rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such file") from None
+        return tomllib.loads(read_bytes_capped(path, "file", 16 * 1024 * 1024).decode())
+    except GraspBenchError as exc:
+        raise ConfigError(str(exc)) from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: not valid TOML ({exc})") from None
     except OSError as exc:
@@ -49,11 +51,16 @@ def load_json(path: str | Path, what: str = "file") -> dict[str, Any]:
     holds something other than an object, is a one-line ConfigError naming ``what`` it is."""
     import json
 
+    from grasp_bench.errors import GraspBenchError
+    from grasp_bench.files import read_bytes_capped
+
     path = Path(path)
+    if not path.exists():
+        raise ConfigError(f"{path}: {what} not found")
     try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: {what} not found") from None
+        data = json.loads(read_bytes_capped(path, what).decode())
+    except GraspBenchError as exc:
+        raise ConfigError(str(exc)) from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{path}: {what} is not valid JSON ({exc})") from None
     except OSError as exc:

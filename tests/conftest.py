@@ -50,3 +50,15 @@ def clutter_tiny_dataset(catalogue, tmp_path_factory):
 
     return generate_scenes(catalogue, load_scene_generate_config("clutter-tiny"),
                            tmp_path_factory.mktemp("clutter-tiny"))
+
+
+@pytest.fixture(scope="session")
+def trained(tiny_dataset, tmp_path_factory):
+    """The tiny baselines trained once on `tiny` and predicted on its train split: each
+    model's run record (checkpoint, predictions, accuracies)."""
+    from baselines.graspcaps.train import run
+
+    out = tmp_path_factory.mktemp("runs")
+    path, _ = tiny_dataset
+    return {m: run(m, "tiny", path, out, split="train")
+            for m in ("graspcaps", "ablated", "graspcaps-pointwise")}

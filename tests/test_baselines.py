@@ -41,14 +41,6 @@ def test_rotation_loss_treats_the_flipped_grasp_as_equal():
     assert (symmetric_rotation_loss(torch.roll(q, 1, 0), q) > 0).any()
 
 
-@pytest.fixture(scope="module")
-def trained(tiny_dataset, tmp_path_factory):
-    out = tmp_path_factory.mktemp("runs")
-    path, _ = tiny_dataset
-    return {m: run(m, "tiny", path, out, split="train")
-            for m in ("graspcaps", "ablated", "graspcaps-pointwise")}
-
-
 @pytest.mark.parametrize("model", ["graspcaps", "ablated", "graspcaps-pointwise"])
 def test_tiny_training_learns_and_predicts(trained, tiny_dataset, model):
     r = trained[model]
@@ -113,9 +105,25 @@ def test_a_file_that_is_not_a_checkpoint_is_one_line(trained, tiny_dataset, tmp_
     blob = torch.load(trained["ablated"]["checkpoint"], weights_only=True)
     blob["meta"]["net"]["wings"] = 2
     torch.save(blob, tmp_path / "future.pt")
+    # Odd network settings, and a weight that is not a number: refused before predicting.
+    for name, change in (("k0.pt", {"k": 0}), ("keight.pt", {"k": "eight"}),
+                         ("heads.pt", {"head_hidden": [64]})):
+        odd = torch.load(trained["ablated"]["checkpoint"], weights_only=True)
+        odd["meta"]["net"].update(change)
+        torch.save(odd, tmp_path / name)
+    nan = torch.load(trained["ablated"]["checkpoint"], weights_only=True)
+    first = next(k for k, v in nan["state_dict"].items() if v.is_floating_point())
+    nan["state_dict"][first] = torch.full_like(nan["state_dict"][first], float("nan"))
+    torch.save(nan, tmp_path / "nan.pt")
+    import shutil
+
+    shutil.copyfile(trained["graspcaps"]["checkpoint"], tmp_path / "graspcaps.pt")
     expect = {"garbage.pt": "not a checkpoint", "empty.pt": "not a checkpoint",
               "list.pt": "not a checkpoint", "other.pt": "not a grasp_bench checkpoint",
-              "future.pt": "network settings", "/dev/null": "not a checkpoint"}
+              "future.pt": "network settings", "/dev/null": "not a checkpoint",
+              "k0.pt": "setting k = 0", "keight.pt": "setting k = 'eight'",
+              "heads.pt": "head_hidden", "nan.pt": "NaN or infinity",
+              "graspcaps.pt": "holds graspcaps, not ablated"}
     for name, text in expect.items():
         r = CliRunner().invoke(main, ["baseline", "ablated", "--dataset",
                                       str(tiny_dataset[0]), "--checkpoint",
@@ -324,8 +332,8 @@ def test_select_replaces_only_selection_settings_with_one_line_errors(trained, t
     base = ["baseline", "graspcaps-pointwise", "--dataset", str(tiny_dataset[0]), "--checkpoint",
             ckpt, "--out-dir", str(tmp_path), "--split", "train"]
     for bad, says in ((["--select", "lr=0.1"], "not a selection setting"),
-                      (["--select", "centre_weight=much"], "expected float >= 0"),
-                      (["--select", "top_k=0"], "expected int >= 1"),
+                      (["--select", "centre_weight=much"], "expected float in 0..100"),
+                      (["--select", "top_k=0"], "expected int in 1..100000"),
                       (["--select", "predicted_width=0"], "expected true or false"),
                       (["--select", "tip_drop"], "expected KEY=VALUE")):
         r = CliRunner().invoke(main, [*base, *bad])

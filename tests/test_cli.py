@@ -237,3 +237,53 @@ def test_score_and_compare_json_print_one_object(tiny_dataset, tmp_path):
     assert json.loads(r.stdout) == json.loads((tmp_path / "cmp.json").read_text())
     assert "metrics" in json.loads(r.stdout)
 
+
+
+@pytest.mark.parametrize("args, says", [
+    (["score", "p.h5", "--dataset", "d.h5", "--position-error", "nan"], "not a finite number"),
+    (["score", "p.h5", "--dataset", "d.h5", "--rotation-error", "inf"], "not in the range"),
+    (["download", "grasp_bench-small", "--max-extracted-gib", "nan"], "not a finite number"),
+    (["download", "grasp_bench-small", "--max-extracted-gib", "inf"], "not in the range"),
+    (["download", "grasp_bench-small", "--max-expansion", "nan"], "not a finite number"),
+    (["reference", "random", "--dataset", "d.h5", "--out", "r.h5", "--seed", str(2**64)],
+     "--seed"),
+    (["baseline", "graspcaps", "--dataset", "d.h5", "--device", "bogus"], "not a device"),
+])
+def test_numbers_and_names_out_of_range_are_one_line(args, says, tmp_path, monkeypatch):
+    """NaN and infinity (which click's FloatRange lets through), a seed past 2^31 - 1 and a
+    device that is none: refused where they enter, one line, exit 2."""
+    monkeypatch.chdir(tmp_path)
+    for name in ("p.h5", "d.h5"):
+        (tmp_path / name).write_bytes(b"")
+    r = run(*args)
+    assert r.exit_code == 2, r.output
+    assert says in r.output and "Traceback" not in r.output, r.output
+
+
+def test_a_selection_setting_out_of_range_is_refused():
+    from baselines.graspcaps.config import load_preset
+    from baselines.graspcaps.train import with_selection
+    from grasp_bench.errors import ConfigError
+
+    cfg = load_preset("tiny")
+    for text in ("inf", "nan", "-inf", "1e9"):
+        with pytest.raises(ConfigError, match="centre_weight"):
+            with_selection(cfg, {"centre_weight": text})
+    with pytest.raises(ConfigError, match="candidates"):
+        with_selection(cfg, {"candidates": "100000000"})
+    assert with_selection(cfg, {"centre_weight": "1.5"}).centre_weight == 1.5
+
+
+@pytest.mark.parametrize("args,needle", [
+    (["score", "--top-k", "x", "p.h5"], "Invalid value for '--top-k'"),
+    (["scor"], "No such command 'scor'"),
+    (["score"], "Missing argument 'PREDICTIONS'"),
+    (["objects", "import"], "Missing argument 'FOLDER'"),
+    (["generate", "--bogus"], "No such option '--bogus'"),
+])
+def test_a_usage_error_is_one_line_naming_the_help(args, needle):
+    r = CliRunner().invoke(main, args)
+    assert r.exit_code == 2, r.output
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: ") and needle in lines[0], r.stderr
+    assert "--help`" in lines[0]

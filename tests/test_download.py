@@ -370,7 +370,8 @@ def _marker(folder: Path) -> Path:
     return folder / ".grasp_bench-archive.sha256"
 
 
-def test_an_extracted_folder_is_trusted_only_with_the_archives_marker(server, tmp_path):
+def test_an_extracted_folder_is_trusted_only_with_the_archives_marker_and_its_files(server,
+                                                                                    tmp_path):
     base, served = server
     archive = _tar_gz([(_member("toy/toy.h5"), PAYLOAD), (_member("toy/CARD.md"), b"# toy\n")])
     served.files["/toy.tar.gz"] = archive
@@ -380,13 +381,19 @@ def test_an_extracted_folder_is_trusted_only_with_the_archives_marker(server, tm
     (folder / "toy" / "toy.h5").write_bytes(b"an older or half-written folder")
     out = download("toy", folder, registry=reg)  # no marker: extracted again, replaced
     assert out == folder / "toy" / "toy.h5" and out.read_bytes() == PAYLOAD
-    assert _marker(folder / "toy").read_text() == _sha(archive) + "\n"
+    assert _marker(folder / "toy").read_text().splitlines() == [
+        _sha(archive), f"{_sha(b'# toy' + bytes([10]))} CARD.md", f"{_sha(PAYLOAD)} toy.h5"]
     assert sorted(p.name for p in (folder / "toy").iterdir()) == [
         ".grasp_bench-archive.sha256", "CARD.md", "toy.h5"]
     n = len(served.requests)
-    (folder / "toy" / "CARD.md").write_text("edited")  # the marker matches: used as it is
+    stamp = out.stat().st_mtime_ns
+    assert download("toy", folder, registry=reg) == out  # all as extracted: used as it is
+    assert out.stat().st_mtime_ns == stamp
+    (folder / "toy" / "toy.h5").write_bytes(PAYLOAD[:-1] + b"!")  # an extracted file edited
+    assert download("toy", folder, registry=reg).read_bytes() == PAYLOAD  # extracted again
+    (folder / "toy" / "CARD.md").write_text("edited")
     assert download("toy", folder, registry=reg) == out
-    assert (folder / "toy" / "CARD.md").read_text() == "edited"
+    assert (folder / "toy" / "CARD.md").read_bytes() == b"# toy\n"
     _marker(folder / "toy").write_text("0" * 64 + "\n")  # another archive's folder
     (folder / "toy" / "junk").write_text("x")
     assert download("toy", folder, registry=reg) == out
@@ -464,7 +471,9 @@ def test_an_archive_past_the_extraction_limits_is_refused_and_kept(server, tmp_p
 
 def test_shipped_registry_is_valid_and_not_hosted():
     reg = load_registry()
-    assert reg.names() == ["grasp_bench-clutter", "grasp_bench-small", "grasp_bench-thesis"]
+    assert reg.names() == ["grasp_bench-clutter", "grasp_bench-kinect", "grasp_bench-novel",
+                           "grasp_bench-scans",
+                           "grasp_bench-small", "grasp_bench-thesis"]
     small = reg.resolve("grasp_bench-small")
     assert small.spec == "grasp_bench-small@0.6.0" and small.mirrors == ()
     assert small.regenerate == "grasp-bench generate --preset small --out-dir DIR"
@@ -487,8 +496,9 @@ def test_download_of_an_unhosted_version_says_how_to_regenerate(tmp_path):
 
 def test_unknown_name_and_version_list_the_valid_ones(tmp_path):
     result = CliRunner().invoke(main, ["download", "grasp_bench-huge"])
-    assert ("valid names are: grasp_bench-clutter, grasp_bench-small, grasp_bench-thesis"
-            in _one_line_error(result))
+    assert ("valid names are: grasp_bench-clutter, grasp_bench-kinect, grasp_bench-novel, "
+            "grasp_bench-scans, "
+            "grasp_bench-small, grasp_bench-thesis" in _one_line_error(result))
     result = CliRunner().invoke(main, ["cite", "grasp_bench-small@9.9.9"])
     assert "valid versions are: 0.6.0" in _one_line_error(result)
     result = CliRunner().invoke(main, ["cite", "small@latest"])

@@ -343,3 +343,38 @@ def test_compare_two_files_on_the_same_clouds(tiny_dataset, tmp_path):
     # A predictions file without --dataset is one clear line.
     r = CliRunner().invoke(main, ["compare", str(a), str(b)])
     assert r.exit_code == 2 and r.output.startswith("error: ") and "--dataset" in r.output
+
+
+def _malformed_scores(good: dict) -> dict[str, object]:
+    rows = good["per_cloud"]
+    return {
+        "a list": [good], "null": None, "per_cloud an object": {**good, "per_cloud": {}},
+        "no model": {k: v for k, v in good.items() if k != "model"},
+        "no dataset": {k: v for k, v in good.items() if k != "dataset"},
+        "no cloud_index": {**good, "per_cloud": [{k: v for k, v in r.items()
+                                                  if k != "cloud_index"} for r in rows]},
+        "no clouds": {**good, "per_cloud": []},
+        "physics 5": {**good, "per_cloud": [{**rows[0], "physics": 5.0}, *rows[1:]]},
+        "robust -3": {**good, "per_cloud": [{**rows[0], "robust": -3.0}, *rows[1:]]},
+        "a row a string": {**good, "per_cloud": ["x", *rows[1:]]},
+        "a cloud twice": {**good, "per_cloud": [rows[0], rows[0], *rows[2:]]},
+        "rotation NaN": {**good, "per_cloud": [{**rows[0], "rotation_deg": float("nan")},
+                                               *rows[1:]]},
+    }
+
+
+def test_compare_refuses_malformed_score_json_in_one_line(tiny_dataset, tmp_path):
+    """Each malformed score file (the wrong JSON type, a missing identity or cloud index, no
+    clouds, a value out of its range): one line, exit 2, naming the file's side."""
+    path, _ = tiny_dataset
+    good = Evaluator(path, "test").score(oracle_predictions(path, "test", tmp_path / "o.h5"),
+                                         physics=False)
+    good["per_cloud"][0]["physics"] = 1  # a physics column to range-check
+    ok = tmp_path / "ok.json"
+    ok.write_text(json.dumps(good))
+    for what, bad in _malformed_scores(good).items():
+        f = tmp_path / "bad.json"
+        f.write_text(json.dumps(bad))
+        r = CliRunner().invoke(main, ["compare", str(ok), str(f)])
+        assert r.exit_code == 2 and r.output.count("\n") == 1, (what, r.output)
+        assert "score B" in r.output or "not a score JSON" in r.output, (what, r.output)

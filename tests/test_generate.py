@@ -214,7 +214,8 @@ def test_info_json_and_bad_presets(tiny):
     assert data["provenance"]["content_hash"] == _hash(tiny[0])
     assert data["clouds"] == 24 and data["per_class"]["ball"] == {"train": 2, "test": 1}
     r = runner.invoke(main, ["generate", "--preset", "huge", "--out-dir", "x"])
-    assert r.exit_code == 2 and "valid presets are: novel, small, thesis, tiny" in r.output
+    assert r.exit_code == 2
+    assert "valid presets are: kinect, novel, scans, small, thesis, tiny" in r.output
     r = runner.invoke(main, ["info", "/no/such.h5"])
     assert r.exit_code == 2 and "no such dataset file" in r.output
 
@@ -310,3 +311,20 @@ def test_verification_takes_random_and_person_starts_in_turn():
     assert verify_candidates(lab, 3).tolist() == [0, 2, 1]
     lab["seeded"][:] = False
     assert verify_candidates(lab, 10).tolist() == [0, 1, 3, 6]
+
+
+def test_an_unreachable_dask_scheduler_is_named_in_one_line(tmp_path, monkeypatch):
+    """A scheduler that is not there is said to be unreachable (not "cannot write"), one line,
+    exit 2, and no output file."""
+    from click.testing import CliRunner
+
+    from grasp_bench.cli import main
+    from grasp_bench.data import runner
+
+    monkeypatch.setattr(runner, "CONNECT_TIMEOUT_S", 1)
+    r = CliRunner().invoke(main, ["generate", "--preset", "tiny", "--out-dir",
+                                  str(tmp_path / "out"), "--scheduler", "tcp://127.0.0.1:9"])
+    assert r.exit_code == 2, r.output
+    assert "cannot connect to the Dask scheduler 'tcp://127.0.0.1:9'" in r.stderr, r.stderr
+    assert "cannot write" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert not list((tmp_path / "out").glob("*.h5"))

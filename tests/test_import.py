@@ -139,6 +139,25 @@ def test_import_names_cannot_escape_the_folder(tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("file", ["../outside/x.stl", "/abs/x.stl", "sub/../../x.stl",
+                                  "link/x.stl"])
+def test_import_files_cannot_lie_outside_the_folder(tmp_path, file):
+    """A row's file outside the folder (a parent, an absolute path, a link out of it) is
+    refused in one line with nothing written."""
+    outside = tmp_path / "outside"
+    outside.mkdir()
+    trimesh.creation.box((0.05, 0.05, 0.05)).export(outside / "x.stl")
+    folder = tmp_path / "meshes"
+    folder.mkdir()
+    (folder / "link").symlink_to(outside, target_is_directory=True)
+    (folder / "manifest.toml").write_text(f'[[objects]]\nfile = "{file}"\nclass = "box"\n')
+    r = CliRunner().invoke(main, ["objects", "import", str(folder), "--out-dir",
+                                  str(tmp_path / "out")])
+    assert r.exit_code == 2 and "lies outside" in r.output and r.output.count("\n") == 1, \
+        r.output
+    assert not (tmp_path / "out").exists()
+
+
 def test_import_with_nothing_usable_writes_nothing(tmp_path):
     (tmp_path / "empty.obj").write_bytes(b"")
     (tmp_path / "manifest.toml").write_text('[[objects]]\nfile = "empty.obj"\nclass = "box"\n')
@@ -288,7 +307,8 @@ def test_a_dataset_from_an_extended_catalogue_is_scored_and_verified_without_it(
     cfg = dataclasses.replace(load_generate_config("tiny"), objects="all")
     path, _ = generate(Catalogue.load(mine), cfg, tmp_path / "data")
     attrs = read_attrs(path)
-    assert attrs["catalogue"] == str(mine.resolve()) and len(attrs["catalogue_manifest_sha256"])
+    assert attrs["catalogue"] == "folder:mine" and len(attrs["catalogue_manifest_sha256"])
+    assert str(tmp_path) not in json.dumps({k: str(v) for k, v in attrs.items()})  # no path
     names = read(path)[0]["objects"]["name"].astype(str)
     assert "aaa_crate" in names  # an imported object
     carried = read_files(path)
@@ -308,7 +328,7 @@ def test_a_dataset_from_an_extended_catalogue_is_scored_and_verified_without_it(
     with h5py.File(bare, "a") as f:
         del f["catalogue"]
     gone = CliRunner().invoke(main, ["verify", str(bare), "--samples", "1"])
-    assert gone.exit_code == 2 and str(mine.resolve()) in gone.stderr, gone.output
+    assert gone.exit_code == 2 and "catalogue folder 'mine'" in gone.stderr, gone.output
     assert "pass --catalogue" in gone.stderr
     back = CliRunner().invoke(main, ["verify", str(bare), "--samples", "1", "--catalogue",
                                      str(tmp_path / "moved")])
@@ -332,3 +352,33 @@ def test_import_with_two_workers_gives_the_same_catalogue(mixed_folder, tmp_path
     assert [(e.name, e.sha256, e.collision_sha256) for e in one.catalogue.entries] == [
         (e.name, e.sha256, e.collision_sha256) for e in two.catalogue.entries]
     assert one.failures == two.failures and one.repairs == two.repairs
+
+
+def test_a_track_of_imported_objects_alone(tmp_path, catalogue):
+    """objects = "imported" (the real-scans track's setting) makes a dataset of the imported
+    objects only, every cloud test under the all-test split; on a catalogue with none it is
+    refused in one line that says how to import, before any work folder is made."""
+    import dataclasses
+
+    from grasp_bench.data.generate import generate
+    from grasp_bench.data.h5io import read
+    from grasp_bench.data.recipe import load_generate_config
+
+    scans = tmp_path / "scans"
+    scans.mkdir()
+    trimesh.creation.box((0.09, 0.06, 0.05)).export(scans / "crate.stl")
+    (scans / "manifest.toml").write_text(
+        '[[objects]]\nfile = "crate.stl"\nclass = "box"\nname = "crate"\n')
+    mine = tmp_path / "mine"
+    assert CliRunner().invoke(main, ["objects", "import", str(scans), "--out-dir",
+                                     str(mine)]).exit_code == 0
+    cfg = dataclasses.replace(load_generate_config("tiny"), objects="imported",
+                              splits="all-test", per_class=2, grasping_per_class=0)
+    path, _ = generate(Catalogue.load(mine), cfg, tmp_path / "data")
+    arrays = read(path)[0]
+    assert set(arrays["objects"]["name"].astype(str)) == {"crate"}
+    assert set(arrays["objects"]["set"].astype(str)) == {"imported"}
+    assert set(arrays["clouds"]["split"].astype(str)) == {"test"}
+    with pytest.raises(ConfigError, match=r"no objects of set 'imported'.*objects import"):
+        generate(catalogue, cfg, tmp_path / "none")
+    assert not (tmp_path / "none").exists()

@@ -185,7 +185,7 @@ def test_scores_of_different_models_are_not_averaged(oracle_score):
     (lambda e: e.pop("command"), "missing 'command'"),
     (lambda e: e.update(content_hash="abc"), "64 hex digits"),
     (lambda e: e.update(dataset="tiny"), "NAME@MAJOR.MINOR.PATCH"),
-    (lambda e: e["metrics"]["classification"].update(mean=1.5), "not a rate"),
+    (lambda e: e["metrics"]["classification"].update(mean=1.5), r"outside \[0, 1\]"),
     (lambda e: e.update(seeds=[0, 1]), "one predictions_sha256 per seed"),
     (lambda e: e["metrics"].update(speed=1), "unknown metrics"),
     (lambda e: e.update(split="val"), "split must be"),
@@ -197,6 +197,69 @@ def test_malformed_entries_are_refused(oracle_score, change, message):
     change(entry)
     with pytest.raises(SchemaError, match=message):
         validate_entry(entry)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda e: e.update(model="x | y"), "model"),
+    (lambda e: e.update(model="<script>alert(1)</script>"), "model"),
+    (lambda e: e.update(model="a\n## injected"), "model"),
+    (lambda e: e.update(preset="cpu|100.0 %"), "preset"),
+    (lambda e: e.update(plots=["\\\\host\\x.png"]), "no backslash"),
+    (lambda e: e.update(plots=["http://host/x.png"]), "no scheme"),
+    (lambda e: e["metrics"].update(rotation_error_deg={"mean": -5, "std": 0, "n": 1}),
+     r"outside \[0, 180\]"),
+    (lambda e: e["metrics"].update(fitness_auc={"mean": 7, "std": 0, "n": 1}), "outside"),
+    (lambda e: e["metrics"].update(fitness_skill={"mean": 1e9, "std": 0, "n": 1}), "outside"),
+    (lambda e: e["metrics"]["classification"].update(mean=float("nan")), "finite"),
+    (lambda e: e["metrics"]["classification"].update(std=float("inf")), "finite"),
+    (lambda e: e["metrics"]["classification"].update(ci95=[-0.5, 0.9]), "ci95"),
+])
+def test_hostile_entries_are_refused(oracle_score, change, message):
+    """Names a token set, plot paths relative and plain, every number finite and in its
+    range: an entry that could forge a cell or a link, or show an impossible figure."""
+    entry = make_entry([oracle_score], seeds=[0], parameters=5, command="x")
+    change(entry)
+    with pytest.raises(SchemaError, match=message):
+        validate_entry(entry)
+
+
+def test_a_hostile_entry_is_one_line_and_the_page_keeps_its_cells(oracle_score, tmp_path):
+    """What a Markdown parser makes of LEADERBOARD.md: each row exactly the heading's cells
+    and no raw HTML, whatever a reported row's source or a model's name holds."""
+    import markdown as md_parser
+
+    from grasp_bench.scoring.leaderboard import md_cell
+
+    entries = tmp_path / "leaderboard" / "entries"
+    entries.mkdir(parents=True)
+    good = make_entry([oracle_score], seeds=[0], parameters=5, command="x")
+    with pytest.raises(SchemaError, match="a reference row is one of"):
+        validate_entry(dict(good, model="my_model-1.2+x"))
+    write_entry(dict(good, model="my_model-1.2+x", reference=False), entries)
+    hostile = ("a | 100.0 % | b\n## injected <script>alert(1)</script> "
+               "<img src=x onerror=alert(2)> [click](javascript:alert(3)) \\| end")
+    reported = {"model": "paper_model", "dataset": good["dataset"], "split": good["split"],
+                "metrics": {"physics_success": {"mean": 0.5, "std": None, "n": 10}},
+                "reported": True, "source": hostile}
+    (entries / "reported.json").write_text(json.dumps(reported))
+    r = CliRunner().invoke(main, ["leaderboard", "--entries", str(entries)])
+    assert r.exit_code == 0, r.output
+    html = md_parser.markdown((tmp_path / "leaderboard" / "LEADERBOARD.md").read_text(),
+                              extensions=["tables"])
+    assert "<script" not in html and "<img" not in html and 'href="javascript' not in html
+    assert "<h2>injected" not in html
+    import re
+
+    for table in re.findall(r"<table>.*?</table>", html, re.S):
+        head = len(re.findall(r"<th[ >]", table))
+        rows = re.findall(r"<tr>(.*?)</tr>", table, re.S)[1:]
+        assert rows and all(len(re.findall(r"<td[ >]", row)) == head for row in rows)
+    assert "my_model-1.2+x" in html and "alert(1)" in html  # shown as text, not dropped
+    assert md_cell("x\\|y") == "x\\\\\\|y"
+    # A hostile name in an entry file: refused in one line, exit 2.
+    (entries / "bad.json").write_text(json.dumps(dict(good, model="x | y", reference=False)))
+    r = CliRunner().invoke(main, ["leaderboard", "--entries", str(entries)])
+    assert r.exit_code == 2 and r.output.count("\n") == 1 and "model" in r.output
 
 
 def test_leaderboard_reads_the_current_folder_or_says_what_to_pass(tmp_path, monkeypatch):

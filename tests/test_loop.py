@@ -197,8 +197,35 @@ def test_the_oracle_clears_more_than_the_rule(catalogue):
         _check_rules(o, cfg)
         got["oracle"] += o["successes"]
         got["rule"] += r["successes"]
-        assert o["attempts"] and o["attempts"][0]["success"]
+        # It executes only what it verified: every attempt held, and it stops, not fails.
+        assert o["attempts"] and all(a["success"] for a in o["attempts"])
+        assert o["end"] in ("clear", "no grasp")
     assert got["oracle"] >= got["rule"]
+
+
+def test_the_oracle_escalates_then_stops_where_nothing_holds(catalogue, monkeypatch):
+    """Where none of its candidates holds it labels again with ``escalate`` times the grasps
+    and tries that many times the candidates; where none of those holds it returns none."""
+    import grasp_bench.simulation.scene_trial as st
+
+    real, tried = st.scene_trial, []
+
+    def dropped(*args, **kwargs):
+        tried.append(1)
+        return dataclasses.replace(real(*args, **kwargs), success=False)
+
+    monkeypatch.setattr(st, "scene_trial", dropped)
+    oracle = load_policy("oracle", {"n_grasps": "12", "iterations": "10", "candidates": "2",
+                                    "escalate": "3"})
+    rec = run_round(catalogue, oracle, _cfg(rounds=1), 0, 0)
+    assert rec["attempts"] == [] and rec["end"] == "no grasp"
+    assert len(tried) == 2 + 2 * 3
+    # On the target task it then tries to lift another object out of the way (2 more).
+    tried.clear()
+    rec = run_round(catalogue, oracle, _cfg(rounds=1, task="target"), 0, 0)
+    assert rec["attempts"] == [] and rec["end"] == "no grasp" and len(tried) == 2 + 2 * 3 + 2
+    with pytest.raises(ConfigError, match="escalate"):
+        load_policy("oracle", {"escalate": "0"})
 
 
 def test_a_round_sheet_is_drawn(catalogue, tmp_path):

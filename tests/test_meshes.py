@@ -110,3 +110,18 @@ def test_load_mesh_file_reasons(tmp_path):
     junk.write_bytes(b"\x00garbage" * 3)
     with pytest.raises(BadMeshError):
         meshes.load_mesh_file(junk)
+
+
+@pytest.mark.parametrize("pose,tilt", [("as-is", 0.0), ("stable", 90.0)])
+def test_a_dense_scan_rests_on_its_reduced_hull(pose, tilt):
+    """A dense convex scan (a bottle-like cylinder of 8,000 hull vertices, standing): its hull
+    is reduced before the stable-pose analysis (quadratic in the hull: an 82k-face ellipsoid
+    took 21 s, 1.6 s reduced), and the poses are still right: as-is keeps it standing,
+    stable lays it down."""
+    from grasp_bench.objects.meshes import MAX_HULL_VERTICES, _pose_hull, rest_pose, up_axis_change
+
+    mesh = trimesh.creation.cylinder(radius=0.03, height=0.2, sections=4000)
+    reduced = _pose_hull(mesh)
+    assert len(mesh.convex_hull.vertices) > MAX_HULL_VERTICES >= len(reduced.vertices)
+    assert reduced.is_convex and reduced.volume > 0.95 * mesh.volume
+    assert abs(up_axis_change(rest_pose(mesh, pose)) - tilt) < 2.0

@@ -130,7 +130,9 @@ def test_a_fuzzed_manifest_loads_or_is_refused(tmp_path, data):
 
 
 @pytest.mark.parametrize("text", [b"name = \"x\"\nname = \"y\"\n", b"\xff\xfe\x00", b"[[[",
-                                  b"per_class = 1e400\n", b"master_seed = 99999999999999999999\n"])
+                                  b"per_class = 1e400\n", b"master_seed = 99999999999999999999\n",
+                                  b"splits = \"../../x\"\n", b"splits = \"/etc/passwd\"\n",
+                                  b"splits = \"../splits/v1\"\n"])
 def test_at_the_command_line_a_broken_preset_is_one_line(tmp_path, text):
     preset = tmp_path / "p.toml"
     preset.write_bytes(text)
@@ -142,7 +144,28 @@ def test_at_the_command_line_a_broken_preset_is_one_line(tmp_path, text):
 
 
 def test_the_shipped_presets_are_inside_the_bounds():
-    for name in ("tiny", "small", "thesis", "novel"):
+    for name in ("tiny", "small", "thesis", "novel", "kinect", "scans"):
         cfg = load_generate_config(name)
         assert all(getattr(cfg, k) <= top for k, top in BOUNDS.items()), name
         assert not math.isnan(cfg.robust_position_error) and np.isfinite(cfg.master_seed)
+
+
+def test_a_product_of_bounds_that_means_months_is_refused_and_days_are_warned(tmp_path):
+    """Each count within its bound, their product not: tiny with 100,000 grasps x 100,000
+    steps is refused in one line before any work folder; a thesis recipe of about 50 times
+    its annealing steps is warned of with its ETA; the shipped presets are neither."""
+    from grasp_bench.data.recipe import check_work_size
+
+    preset = tmp_path / "p.toml"
+    preset.write_text('name = "grasp_bench-tiny"\nversion = "0.6.0"\nobjects_per_class = 1\n'
+                      'per_class = 3\ngrasping_per_class = 1\nn_grasps = 100000\n'
+                      'iterations = 100000\n')
+    r = CliRunner().invoke(main, ["generate", "--preset", str(preset),
+                                  "--out-dir", str(tmp_path / "out")])
+    assert r.exit_code == 2 and "more than 30 core-days" in r.stderr, r.output
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "out").exists()
+    slow = dataclasses.replace(load_generate_config("thesis"), iterations=3000)
+    warning = check_work_size(resolve(slow), workers=2)
+    assert warning is not None and "core-hours" in warning and "on 2 worker(s)" in warning
+    for name in ("tiny", "small", "thesis", "novel", "kinect", "scans"):
+        assert check_work_size(resolve(load_generate_config(name)), workers=2) is None, name

@@ -218,3 +218,15 @@ def test_two_generate_runs_give_the_same_archive(catalogue, tmp_path):
     b, _ = generate(catalogue, tiny, tmp_path / "b")
     assert a.read_bytes() == b.read_bytes()  # the .h5 files are byte-identical
     assert _sha(release(a, tmp_path / "ra")[0]) == _sha(release(b, tmp_path / "rb")[0])
+
+
+def test_release_refuses_other_bits_under_a_published_name_and_version(tmp_path):
+    """A file named as a registry entry (grasp_bench-novel@1.6.0) whose arrays are not that
+    entry's bits is refused in one line, nothing written, as generate says of such a file."""
+    src = _dataset(tmp_path / "grasp_bench-novel-v1.6.0.h5", name="grasp_bench-novel",
+                   version="1.6.0")
+    r = CliRunner().invoke(main, ["release", str(src), "--out-dir", str(tmp_path / "out")])
+    assert r.exit_code == 2, r.output
+    assert "is not the published grasp_bench-novel@1.6.0" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())

@@ -73,6 +73,32 @@ class NetConfig:
     #: capsule (a scene holds several classes: none is the cloud's). Per-point networks only.
     segment: bool = False
 
+    def __post_init__(self) -> None:
+        from grasp_bench.api import ConfigError
+
+        def whole(v: object, low: int, high: int) -> bool:
+            return isinstance(v, int) and not isinstance(v, bool) and low <= v <= high
+
+        sizes = {"points": (16, 100_000), "emb": (1, 65_536), "fc": (1, 65_536),
+                 "primary": (1, 1024), "primary_dim": (1, 256), "classes": (1, 1000),
+                 "class_dim": (1, 1024), "routing": (1, 100)}
+        for name, (low, high) in sizes.items():
+            if not whole(getattr(self, name), low, high):
+                raise ConfigError(f"network setting {name} = {getattr(self, name)!r} must be a "
+                                  f"whole number in {low}..{high}")
+        if not whole(self.k, 1, self.points - 1):
+            raise ConfigError(f"network setting k = {self.k!r} must be a whole number in "
+                              f"1..points - 1 ({self.points - 1})")
+        for name, count in (("channels", None), ("head_hidden", 2)):
+            v = getattr(self, name)
+            if not (isinstance(v, tuple) and v and (count is None or len(v) == count)
+                    and len(v) <= 16 and all(whole(c, 1, 65_536) for c in v)):
+                raise ConfigError(f"network setting {name} = {v!r} must be "
+                                  f"{count or '1 to 16'} whole numbers in 1..65536")
+        for name in ("canonical_yaw", "segment"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"network setting {name} must be true or false")
+
 
 def yaw_frame(points: torch.Tensor) -> torch.Tensor:
     """Each cloud's yaw (b,): the angle about z of the long principal axis of its points'

@@ -64,9 +64,11 @@ def cloud_grasps(data: GraspDataset, i: int, points: np.ndarray, out: dict[str, 
 
 @torch.no_grad()
 def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, out: str | Path,
-            device: str = "cpu") -> tuple[Path, dict[str, Any]]:
-    """Predictions for every cloud of ``split``, written as predictions.h5; returns the path
-    and accuracies (classification; fitness accuracy 1 - |y - y^| at annealed points).
+            device: str = "cpu", checkpoint_sha256: str | None = None
+            ) -> tuple[Path, dict[str, Any]]:
+    """Predictions for every cloud of ``split``, written as predictions.h5 (naming the
+    checkpoint they came from); returns the path and accuracies (classification; fitness
+    accuracy 1 - |y - y^| at annealed points).
 
     Voting: the dataset stores the 1024 processed points, not the full cloud the thesis drew
     its 7 subsets from, so the 7 votes are 7 augmented copies (rotation about z and jitter,
@@ -87,7 +89,8 @@ def predict(net: GraspNet, dataset: str | Path, split: str, cfg: TrainConfig, ou
                                 cfg.batch_predict, device, classify=True,
                                 desc=f"vote {v + 1}/{cfg.votes}")["class_scores"]
         ballots = np.column_stack([ballots, scores_v.argmax(axis=1)])
-    builder = PredictionsBuilder(dataset, split, model=net.name)
+    builder = PredictionsBuilder(dataset, split, model=net.name,
+                                 checkpoint_sha256=checkpoint_sha256)
     correct, fit_err, skipped = 0, [], 0
     for i, item in enumerate(progress(items, desc="grasp selection", unit="cloud")):
         scores = outs["class_scores"][i]

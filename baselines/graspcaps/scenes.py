@@ -35,6 +35,7 @@ from grasp_bench.api import (
     Observation,
     SceneDataset,
     ScenePredictionsBuilder,
+    file_sha256,
     normalise,
     progress,
 )
@@ -127,13 +128,17 @@ def scene_grasps(net: GraspNet, cfg: TrainConfig, points: np.ndarray,
 class ScenePolicy:
     """A checkpoint of a network trained on scenes, as a loop policy."""
 
-    def __init__(self, net: GraspNet, cfg: TrainConfig, device: str = "cpu"):
+    def __init__(self, net: GraspNet, cfg: TrainConfig, device: str = "cpu",
+                 checkpoint_sha256: str = ""):
         self.net, self.cfg, self.device = net.to(device).eval(), cfg, device
-        self.name = net.name
+        self.name, self.checkpoint_sha256 = net.name, checkpoint_sha256
 
     def settings(self) -> dict[str, Any]:
+        """What a loop result records of it: its selection and the checkpoint it runs."""
         return {"top_k": self.cfg.top_k, "candidates": self.cfg.candidates,
-                "centre_weight": self.cfg.centre_weight, "tip_drop": self.cfg.tip_drop}
+                "centre_weight": self.cfg.centre_weight, "tip_drop": self.cfg.tip_drop,
+                "target_points": self.cfg.target_points,
+                "checkpoint_sha256": self.checkpoint_sha256}
 
     def __call__(self, obs: Observation) -> Grasps:
         return scene_grasps(self.net, self.cfg, obs.points, obs.target_class, self.device)
@@ -146,7 +151,7 @@ def save_scene_checkpoint(path: str | Path, net: GraspNet, cfg: TrainConfig,
 
     data = SceneDataset(dataset, "train", as_torch=False)
     meta = {"model": net.name, "config": dataclasses.asdict(cfg),
-            "dataset": f"{data.attrs.get('name')}@{data.attrs.get('version')}",
+            "dataset": f"{data.attrs['dataset_name']}@{data.attrs['dataset_version']}",
             "content_hash": str(data.attrs.get("content_hash", "")),
             "record": {k: v for k, v in record.items() if k != "curves"}}
     path = Path(path)
@@ -163,7 +168,7 @@ def load_scene_checkpoint(path: str | Path) -> tuple[GraspNet, TrainConfig, dict
     import json
 
     from .config import config_from_dict
-    from .train import net_for
+    from .train import check_finite_weights, net_for
 
     if not Path(path).is_file():
         raise GraspBenchError(f"{path}: no such checkpoint")
@@ -175,10 +180,13 @@ def load_scene_checkpoint(path: str | Path) -> tuple[GraspNet, TrainConfig, dict
         cfg = config_from_dict(meta["config"])
         net = net_for(meta["model"], cfg.net)
         net.load_state_dict(blob["state"])
+    except GraspBenchError as exc:  # a config error names what is wrong: keep its words
+        raise GraspBenchError(f"{path}: {exc}") from None
     except Exception as exc:  # torch raises many kinds for a file that is not a checkpoint
         raise GraspBenchError(f"{path}: not a clutter checkpoint of the GraspCaps baselines "
                               f"({type(exc).__name__}); train one with `grasp-bench baseline "
                               "graspcaps-pointwise --preset clutter-tiny --dataset FILE`") from None
+    check_finite_weights(blob["state"], path)
     return net.eval(), cfg, meta
 
 
@@ -192,7 +200,7 @@ def _policy(model: str, checkpoint: str = "", device: str = "cpu", **selection: 
     net, cfg, meta = load_scene_checkpoint(checkpoint)
     if meta["model"] != model:
         raise ConfigError(f"{checkpoint} holds {meta['model']}, not {model}")
-    return ScenePolicy(net, with_selection(cfg, selection), device)
+    return ScenePolicy(net, with_selection(cfg, selection), device, file_sha256(checkpoint))
 
 
 def graspcaps_policy(**options: str) -> ScenePolicy:
@@ -207,13 +215,16 @@ def ablated_policy(**options: str) -> ScenePolicy:
 
 
 def predict_scenes(net: GraspNet, cfg: TrainConfig, dataset: str | Path, split: str,
-                   out_dir: Path, device: str = "cpu") -> dict[str, str]:
+                   out_dir: Path, device: str = "cpu", checkpoint_sha256: str | None = None
+                   ) -> dict[str, str]:
     """Single-shot predictions for every scene of ``split``, for task "any" and "target"
-    (grasp-bench score executes each scene's top grasp); returns their paths by task."""
+    (grasp-bench score executes each scene's top grasp), naming the checkpoint they came
+    from; returns their paths by task."""
     data = SceneDataset(dataset, split, as_torch=False)
     paths = {}
     for task in ("any", "target"):
-        builder = ScenePredictionsBuilder(dataset, split, model=net.name, task=task)
+        builder = ScenePredictionsBuilder(dataset, split, model=net.name, task=task,
+                                          checkpoint_sha256=checkpoint_sha256)
         for i in progress(range(len(data)), desc=f"predict {split} ({task})", unit="scene"):
             cloud = data.world_cloud(i)
             target = builder.targets[int(cloud["index"])] if task == "target" else None
@@ -232,19 +243,23 @@ def run_scenes(model: str, preset: str, dataset: str | Path, out: str | Path,
     single-shot predictions of the test scenes (what `grasp-bench baseline NAME --dataset
     CLUTTER.h5` runs); the loop plays it with `grasp-bench declutter NAME --option
     checkpoint=FILE`."""
+    from .train import training_command
+
     cfg = load_preset(preset)
     if seed is not None:
         cfg = dataclasses.replace(cfg, seed=seed)
     if threads is not None:
         cfg = dataclasses.replace(cfg, threads=threads)
     net, record = train_scenes(dataset, cfg, model, device)
+    record["command"] = training_command(model, preset, cfg.seed)
     ckpt = save_scene_checkpoint(Path(out) / f"{model}-{Path(preset).stem}-seed{cfg.seed}.pt",
                                  net, cfg, dataset, record)
     t0 = time.perf_counter()
-    predictions = predict_scenes(net, cfg, dataset, "test", Path(out), device)
+    sha = file_sha256(ckpt)
+    predictions = predict_scenes(net, cfg, dataset, "test", Path(out), device, sha)
     last = record["curves"][-1]["train"] if record["curves"] else {}
     return {"model": model, "preset": preset, "seed": cfg.seed, "checkpoint": str(ckpt),
-            "parameters": sum(p.numel() for p in net.parameters()),
+            "checkpoint_sha256": sha, "parameters": sum(p.numel() for p in net.parameters()),
             "train_scenes": record["train_scenes"], "train_s": record["train_s"],
             "last_epoch": {k: round(v, 4) for k, v in last.items()},
             "curves": [{k: round(v, 4) for k, v in c["train"].items()}

@@ -14,7 +14,6 @@ seed and the preset: torch's thread count, the versions, the device (``environme
 from __future__ import annotations
 
 import dataclasses
-import json
 import os
 import platform
 import time
@@ -33,6 +32,8 @@ from grasp_bench.api import (
     GraspBenchError,
     GraspDataset,
     file_format,
+    file_sha256,
+    json_text,
     progress,
     save_figure,
     symmetric_angle,
@@ -289,6 +290,9 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
     """Load a checkpoint (``weights_only=True``: no code is unpickled). One trained on another
     dataset (content hash) is refused unless ``force``."""
     how = "pass a .pt file that `grasp-bench baseline` wrote"
+    if not Path(path).is_file():  # a pipe would block torch.load for ever
+        raise GraspBenchError(f"{path}: not a checkpoint (no such file, or not a regular "
+                              f"file); {how}")
     try:
         with warnings.catch_warnings():  # torch warns of a pickle protocol before refusing
             warnings.simplefilter("ignore")
@@ -318,6 +322,10 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
     except TypeError:
         raise GraspBenchError(f"{path}: its network settings ({', '.join(sorted(fields))}) "
                               "are not this version's; retrain it") from None
+    except ConfigError as exc:
+        raise GraspBenchError(f"{path}: {exc}; not a checkpoint `grasp-bench baseline` "
+                              "wrote") from None
+    check_finite_weights(blob["state_dict"], path)
     net = net_for(meta["model"], net_cfg)
     try:
         net.load_state_dict(blob["state_dict"])
@@ -327,6 +335,16 @@ def load_checkpoint(path: str | Path, dataset: str | Path, force: bool = False
                               "retrain it") from None
     net.eval()
     return net, meta
+
+
+def check_finite_weights(state: dict[str, Any], path: str | Path) -> None:
+    """Refuse a state dict holding a weight that is not a finite number (NaN predictions
+    follow from it, and a JSON with NaN)."""
+    for name, tensor in state.items():
+        if isinstance(tensor, torch.Tensor) and tensor.is_floating_point() and not bool(
+                torch.isfinite(tensor).all()):
+            raise GraspBenchError(f"{path}: weight {name} holds NaN or infinity; the "
+                                  "checkpoint is damaged: train it again")
 
 
 #: The preset fields ``run``'s ``selection`` may replace: prediction only, never training.
@@ -349,8 +367,11 @@ def with_selection(cfg: TrainConfig, selection: dict[str, str]) -> TrainConfig:
         except (KeyError, ValueError):
             value = None
         least = 1 if key == "top_k" else 0
-        if value is None or not value >= least:
-            want = "true or false" if kind is bool else f"{kind.__name__} >= {least}"
+        # A bound too: NaN and infinity are refused, and counts that mean days of work.
+        most = 100.0 if kind is float else 100_000
+        if value is None or not (kind is bool or least <= value <= most):
+            want = ("true or false" if kind is bool
+                    else f"{kind.__name__} in {least}..{most:g}")
             raise ConfigError(f"--select {key}={text}: expected {want} (the preset's is "
                               f"{getattr(cfg, key)})")
         changes[key] = value
@@ -388,10 +409,15 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
     out = Path(out)
     if checkpoint is not None:
         net, meta = load_checkpoint(checkpoint, dataset, force)
+        if meta["model"] != model:  # its files and JSON would carry the wrong name
+            raise ConfigError(f"{checkpoint} holds {meta['model']}, not {model}; run "
+                              f"`grasp-bench baseline {meta['model']} --checkpoint ...`")
         chosen = meta.get("record", {}).get("validation", {})
         record: dict[str, Any] = {"checkpoint": str(checkpoint)}
+        ckpt = Path(checkpoint)
     else:
         net, record = train(dataset, cfg, model, device)
+        record["command"] = training_command(model, preset, cfg.seed)
         chosen = record.get("validation", {})
         ckpt = save_checkpoint(out / f"{model}-{Path(preset).stem}-seed{cfg.seed}.pt", net,
                                cfg, dataset, record)
@@ -399,21 +425,29 @@ def run(model: str, preset: str, dataset: str | Path, out: str | Path, device: s
         # The learning curves beside the checkpoint: JSON, and a PNG a person reads.
         curves = record.pop("curves")
         stem = ckpt.with_suffix("")
-        write_atomic(stem.with_name(stem.name + ".curves.json"), json.dumps(curves, indent=1))
+        write_atomic(stem.with_name(stem.name + ".curves.json"), json_text(curves))
         record["curves_png"] = str(curves_plot(
             curves, stem.with_name(stem.name + ".curves.png"),
             f"{model} {preset} seed {cfg.seed}: loss terms and held-out accuracy per epoch"))
     if "centre_weight" in chosen and "centre_weight" not in (selection or {}):
         cfg = dataclasses.replace(cfg, centre_weight=float(chosen["centre_weight"]))
+    record["checkpoint_sha256"] = file_sha256(ckpt)
     t0 = time.perf_counter()
     path, scores = predict(net, dataset, split, cfg,
-                           out / f"predictions-{model}-{split}-seed{cfg.seed}.h5", device)
+                           out / f"predictions-{model}-{split}-seed{cfg.seed}.h5", device,
+                           record["checkpoint_sha256"])
     scores["predict_s"] = round(time.perf_counter() - t0, 1)
     parameters = sum(p.numel() for p in net.parameters())
     return {"model": model, "preset": preset, "seed": cfg.seed, "parameters": parameters,
             "selection": {k: getattr(cfg, k) for k in SELECTION_FIELDS},
             "predictions": str(path), **record, **scores,
             "environment": environment(device)}
+
+
+def training_command(model: str, preset: str, seed: int) -> str:
+    """The command that trains the checkpoint again (kept in it, for its registry entry)."""
+    return (f"grasp-bench baseline {model} --preset {Path(preset).stem} --dataset DATASET.h5 "
+            f"--seed {seed}")
 
 
 def graspcaps(**kwargs: Any) -> dict[str, Any]:

@@ -147,6 +147,9 @@ def info_cmd(file: Path, as_json: bool) -> None:
                f"{p['git_revision'][:10]}{'+dirty' * p['git_revision'].endswith('+dirty')})")
     click.echo(f"  content {p['content_hash']}, config {p['config_hash'][:16]}, "
                f"master seed {p['master_seed']}, collision mesh {p['collision_mesh']}")
+    physics = p.get("physics_sha256")
+    click.echo(f"  physics inputs {physics[:16] if physics else 'not checked'} (catalogue "
+               f"{str(p.get('catalogue_manifest_sha256') or 'not on this machine')[:16]})")
     click.echo(f"  {data['clouds']} clouds of {data['objects']} objects, {data['filled']} topped "
                f"up; {data['grasping_clouds']} labelled, {data['grasps']} grasps "
                f"({data['kept_grasps']} kept), {data['physics_trials']} physics trials")

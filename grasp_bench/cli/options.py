@@ -26,6 +26,33 @@ import click
 
 F = TypeVar("F", bound=Callable[..., Any])
 
+#: The largest seed a command takes (the loop's and numpy's legacy bound: 2^31 - 1).
+MAX_SEED = 2**31 - 1
+
+
+class FiniteRange(click.FloatRange):
+    """click's FloatRange that also refuses NaN and infinity (FloatRange lets NaN through:
+    every comparison with it is false)."""
+
+    name = "finite float range"
+
+    def convert(self, value: Any, param: Any, ctx: Any) -> Any:
+        import math
+
+        out = super().convert(value, param, ctx)
+        if not math.isfinite(out):
+            self.fail(f"{value!r} is not a finite number.", param, ctx)
+        return out
+
+
+def device_type(value: str) -> str:
+    """``cpu``, ``cuda`` or ``cuda:N``; anything else is refused in one line."""
+    import re
+
+    if not re.fullmatch(r"cpu|cuda(:\d{1,2})?", value):
+        raise click.BadParameter(f"{value!r} is not a device: cpu, cuda or cuda:N")
+    return value
+
 #: The most local worker processes any command takes.
 MAX_WORKERS = 1024
 
@@ -84,7 +111,7 @@ def split_option(help: str = "The dataset split to read.") -> Callable[[F], F]:
 
 def seed_option(help: str, *, default: int | None = 0) -> Callable[[F], F]:
     """``--seed N``: a non-negative integer seed (``seed``)."""
-    return click.option("--seed", type=click.IntRange(min=0), default=default,
+    return click.option("--seed", type=click.IntRange(0, MAX_SEED), default=default,
                         show_default=default is not None, help=help)
 
 

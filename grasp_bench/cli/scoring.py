@@ -10,8 +10,10 @@ import click
 
 from grasp_bench.cli.base import Group, echo_json, main
 from grasp_bench.cli.options import (
+    FiniteRange,
     catalogue_option,
     dataset_option,
+    device_type,
     json_option,
     out_dir,
     out_file,
@@ -21,6 +23,7 @@ from grasp_bench.cli.options import (
     workers_option,
 )
 from grasp_bench.errors import GraspBenchError
+from grasp_bench.files import read_bytes_capped
 
 physics_workers_option = workers_option("Local processes for the physics trials.")
 
@@ -33,9 +36,9 @@ physics_workers_option = workers_option("Local processes for the physics trials.
               help="Execute each cloud's ranked grasps in pybullet.")
 @click.option("--robust-k", type=click.IntRange(1, 100), default=5, show_default=True,
               help="Executions of each top grasp for its robust success.")
-@click.option("--position-error", type=click.FloatRange(0, 0.05), default=0.002,
+@click.option("--position-error", type=FiniteRange(0, 0.05), default=0.002,
               show_default=True, help="Execution error in position (m).")
-@click.option("--rotation-error", type=click.FloatRange(0, 30), default=2.0,
+@click.option("--rotation-error", type=FiniteRange(0, 30), default=2.0,
               show_default=True, help="Execution error in rotation (degrees).")
 @click.option("--top-k", "precision_k", type=click.IntRange(1, 20), default=5,
               show_default=True, help="Ranked grasps executed for the precision of the top k.")
@@ -153,9 +156,12 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
     from grasp_bench.data.carried import catalogue_of
     from grasp_bench.data.h5io import read_attrs
     from grasp_bench.data.runner import Runner
+    from grasp_bench.files import regular_file
     from grasp_bench.scoring.compare import compare, compare_table
     from grasp_bench.scoring.evaluate import Evaluator
 
+    for path in (a, b):
+        regular_file(path, "predictions file, score JSON or loop result")
     if _loop_results(a, b, out, as_json):
         return
     scores = []
@@ -164,7 +170,7 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
         for path in (a, b):
             if path.suffix == ".json":
                 try:
-                    scores.append(json.loads(path.read_text()))
+                    scores.append(json.loads(read_bytes_capped(path, "score JSON")))
                 except (OSError, ValueError) as exc:
                     raise GraspBenchError(f"{path}: not a score JSON ({exc})") from None
                 continue
@@ -189,14 +195,14 @@ def compare_cmd(a: Path, b: Path, dataset: Path | None, split: str, workers: int
 
 def _emit(result: dict[str, Any], table: Any, out: Path | None, as_json: bool) -> None:
     """A comparison printed (JSON or ``table``'s text) and written to ``out`` when given."""
-    from grasp_bench.files import write_atomic
+    from grasp_bench.files import json_text, write_atomic
 
     if as_json:
         echo_json(result)
     else:
         click.echo(table(result))
     if out is not None:
-        write_atomic(out, json.dumps(result, indent=1))
+        write_atomic(out, json_text(result))
 
 
 def _loop_results(a: Path, b: Path, out: Path | None, as_json: bool) -> bool:
@@ -273,20 +279,28 @@ def leaderboard_cmd(ctx: click.Context, entries_dir: Path | None,
 @click.option("--plot", "plots", multiple=True,
               help="A committed plot to link from the page (a path from the page's folder, "
                    "e.g. ../docs/curves.png); repeat for several.")
+@click.option("--checkpoint", "checkpoints", multiple=True,
+              type=click.Path(exists=True, dir_okay=False, path_type=Path),
+              help="The checkpoint each seed was predicted from, once per seed in the scores' "
+                   "order (only where the predictions file does not record it); the entry "
+                   "keeps its sha256.")
 @click.pass_obj
 def leaderboard_add(entries_dir: Path, scores: tuple[Path, ...], seeds: str, parameters: int,
-                    command: str, preset: str, notes: str, plots: tuple[str, ...]) -> None:
+                    command: str, preset: str, notes: str, plots: tuple[str, ...],
+                    checkpoints: tuple[Path, ...]) -> None:
     """Average score JSON files (one per seed, from `grasp-bench score --out FILE`) into one
-    entry, then regenerate the pages."""
+    entry naming each seed's checkpoint (its sha256), then regenerate the pages."""
+    from grasp_bench.files import file_sha256
     from grasp_bench.scoring.leaderboard import make_entry, render, write_entry
 
     try:
         seed_list = [int(s) for s in seeds.split(",")]
-        results = [json.loads(p.read_text()) for p in scores]
+        results = [json.loads(read_bytes_capped(p, "score JSON")) for p in scores]
     except ValueError as exc:
         raise GraspBenchError(f"--seeds must be integers and the scores JSON ({exc})") from None
     entry = make_entry(results, seeds=seed_list, parameters=parameters, command=command,
-                       preset=preset, notes=notes)
+                       preset=preset, notes=notes,
+                       checkpoints=[file_sha256(c) for c in checkpoints])
     if plots:
         entry["plots"] = list(plots)
     click.echo(f"wrote {write_entry(entry, entries_dir)}")
@@ -306,7 +320,8 @@ def _baselines() -> dict[str, Any]:
                default="tiny", metavar="NAME")
 @dataset_option("The dataset file to train on and predict.")
 @out_dir("Folder for the checkpoint and predictions.h5.", default=Path("runs"))
-@click.option("--device", default="cpu", show_default=True, help="cpu or cuda.")
+@click.option("--device", default="cpu", show_default=True, type=device_type,
+              help="cpu, cuda or cuda:N.")
 @click.option("--checkpoint", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Load this checkpoint instead of training.")
 @click.option("--force", is_flag=True, help="Use a checkpoint trained on another dataset.")

@@ -17,15 +17,16 @@ from grasp_bench.objects.catalogue import Catalogue
 def catalogue_record(catalogue: Catalogue | None) -> dict[str, str]:
     """The attributes that name a dataset's catalogue: ``catalogue`` ("committed" for the
     shipped object_meshes/, so that the file does not depend on where a checkout lies; else
-    the folder's absolute path; "none" for real captures) and ``catalogue_manifest_sha256``
-    (of its manifest.json), by which score and verify find it again."""
+    "folder:NAME", the folder's name alone, never a path of the machine that made it; "none"
+    for real captures) and ``catalogue_manifest_sha256`` (of its manifest.json), by which
+    score and verify know it again."""
     from grasp_bench.files import file_sha256
     from grasp_bench.objects.catalogue import default_catalogue_dir
 
     if catalogue is None:
         return {"catalogue": "none", "catalogue_manifest_sha256": ""}
     root = Path(catalogue.root).resolve()
-    where = "committed" if root == default_catalogue_dir().resolve() else str(root)
+    where = "committed" if root == default_catalogue_dir().resolve() else f"folder:{root.name}"
     return {"catalogue": where,
             "catalogue_manifest_sha256": file_sha256(root / "manifest.json")}
 
@@ -120,8 +121,12 @@ def catalogue_of(attrs: Mapping[str, Any], given: str | Path | None = None,
     where = str(attrs.get("catalogue", "committed"))
     if where in ("committed", "none"):
         return Catalogue.load(None)
-    manifest = Path(where) / "manifest.json"
     want = str(attrs.get("catalogue_manifest_sha256", ""))
+    if where.startswith("folder:"):  # known by name only: the file carries it, or --catalogue
+        raise ConfigError(f"the dataset was made from the catalogue folder {where[7:]!r} "
+                          f"(manifest sha256 {want[:12]}), which the file does not carry; "
+                          "pass --catalogue DIR")
+    manifest = Path(where) / "manifest.json"  # files made before 2026-12-25 record a path
     if not manifest.is_file():
         raise ConfigError(f"the dataset was made from the catalogue {where} (manifest sha256 "
                           f"{want[:12]}), which is not on this machine; pass --catalogue DIR")

@@ -35,7 +35,7 @@ from grasp_bench.data.jobs import (
     physics_job,
     verify_job,
 )
-from grasp_bench.data.recipe import GenerateConfig, output_path, resolve
+from grasp_bench.data.recipe import GenerateConfig, check_work_size, output_path, resolve
 from grasp_bench.data.runner import Runner
 from grasp_bench.data.summary import summarise
 from grasp_bench.errors import ConfigError, GraspBenchError
@@ -50,7 +50,7 @@ log = get_logger(__name__)
 
 
 def objects_by_class(catalogue: Catalogue, cfg: GenerateConfig) -> dict[str, list[str]]:
-    sets = {"catalogue": ["catalogue"], "novel": ["novel"],
+    sets = {"catalogue": ["catalogue"], "novel": ["novel"], "imported": ["imported"],
             "all": ["catalogue", "novel", "imported"]}[cfg.objects]
     by: dict[str, list[str]] = {c: [] for c in CLASSES}
     for e in sorted(catalogue.select(sets), key=lambda e: e.name):
@@ -111,7 +111,14 @@ def work_lock(work: Path, out: Path) -> Iterator[None]:
 def generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, *,
              runner: Runner | None = None) -> tuple[Path, dict[str, Any]]:
     """Make the dataset of ``cfg`` in ``out_dir``; return its path and a summary."""
+    if not objects_by_class(catalogue, cfg):  # before the work folder is made
+        how = ("; import meshes with `grasp-bench objects import DIR --out-dir CAT` and pass "
+               "--catalogue CAT" if cfg.objects == "imported" else "")
+        raise ConfigError(f"no objects of set {cfg.objects!r} in catalogue {catalogue.root}{how}")
     runner = runner or Runner()
+    warning = check_work_size(resolve(cfg), runner.workers)  # a product of bounds: days
+    if warning:
+        log.warning(warning)
     return locked(output_path(out_dir, cfg), runner,
                   lambda: _generate(catalogue, cfg, out_dir, runner))
 
@@ -140,8 +147,6 @@ def _generate(catalogue: Catalogue, cfg: GenerateConfig, out_dir: str | Path, ru
     work = out.with_name(out.name.replace(".h5", ".work"))
     check_work(work, config_json)
     by_class = objects_by_class(catalogue, cfg)
-    if not by_class:
-        raise ConfigError(f"no objects of set {cfg.objects!r} in catalogue {catalogue.root}")
     base = (str(catalogue.root), str(work), config_json)
     stages: dict[str, float] = {}
     with _stage_time(stages, "captures"):

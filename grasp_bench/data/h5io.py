@@ -29,6 +29,7 @@ from grasp_bench.data.schema import (
     check_arrays,
     check_attrs,
     check_optional,
+    checkpoint_sha256_ok,
 )
 from grasp_bench.errors import GraspBenchError, SchemaError, SplitError
 
@@ -121,7 +122,8 @@ class PredictionsBuilder:
         ``add`` must be called for, once each.
     """
 
-    def __init__(self, dataset: str | Path, split: str, model: str):
+    def __init__(self, dataset: str | Path, split: str, model: str,
+                 checkpoint_sha256: str | None = None):
         import h5py
 
         self.dataset = Path(dataset)
@@ -145,6 +147,7 @@ class PredictionsBuilder:
             "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
             "dataset_content_hash": content, "split": split, "model": model,
             "grasp_bench_version": __version__}
+        self.attrs.update(checkpoint_attr(checkpoint_sha256))
         self._answers: dict[int, tuple[dict[str, Any], dict[str, Any]]] = {}
         self._given: dict[str, bool] = {}
 
@@ -239,6 +242,16 @@ class PredictionsBuilder:
             arrays["grasps"][f.name] = np.concatenate(
                 [a[1][f.name] for a in answers]).reshape(-1, *f.shape)
         return write_predictions(path, arrays, self.attrs)
+
+
+def checkpoint_attr(sha256: str | None) -> dict[str, str]:
+    """The ``checkpoint_sha256`` root attribute of a predictions file (none for None)."""
+    if sha256 is None:
+        return {}
+    if not checkpoint_sha256_ok(sha256):
+        raise GraspBenchError(f"checkpoint_sha256 {sha256!r} is not a sha256 (64 lowercase "
+                              "hex digits); pass grasp_bench.files.file_sha256(CHECKPOINT)")
+    return {"checkpoint_sha256": sha256}
 
 
 def read_predictions(path: str | Path) -> tuple[Arrays, dict[str, Any]]:
@@ -345,8 +358,11 @@ def _check_files(f: Any, path: Path) -> tuple[Any, list[tuple[str, int, int]]]:
     if (not isinstance(ds, h5py.Dataset) or ds.dtype != np.uint8 or ds.shape is None
             or len(ds.shape) != 1 or ds.is_virtual or ds.external):
         raise SchemaError(f"{where}bytes must be one uint8 row of bytes stored in the file")
-    if ds.shape[0] > _max_bytes():
-        raise SchemaError(f"{where}bytes declares more than this machine's memory can hold")
+    from grasp_bench.memory import too_large
+
+    reason = too_large(int(ds.shape[0]), f"{where}bytes")
+    if reason:
+        raise SchemaError(reason)
     try:
         raw = _plain(grp.attrs["index"])
         index: list[Any] = json.loads(raw) if isinstance(raw, str) else []
@@ -402,15 +418,6 @@ def verified(path: str | Path) -> str:
     return _VERIFIED[key]
 
 
-#: The most bytes a file's arrays may declare, against the machine's memory: a damaged
-#: file can declare 10^9 rows while holding none, and reading it would exhaust the memory.
-def _max_bytes() -> int:
-    try:
-        return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2
-    except (ValueError, OSError, AttributeError):  # pragma: no cover - not POSIX
-        return 8 << 30
-
-
 def _link_kind(link: Any) -> str:
     return {"SoftLink": "a soft link", "ExternalLink": "an external link"}.get(
         type(link).__name__, "a link")
@@ -461,9 +468,11 @@ def _check_structure(f: Any, path: Path, groups: dict[str, tuple[Field, ...]]) -
             total += int(np.prod(ds.shape, dtype=np.float64) * ds.dtype.itemsize)
     if optional & set(f.keys()):
         _check_files(f, path)
-    if total > _max_bytes():
-        raise SchemaError(f"{path}: its arrays declare {total / 2**30:.3g} GiB, more than this "
-                          "machine's memory can hold; the file is damaged or not one of ours")
+    from grasp_bench.memory import too_large
+
+    reason = too_large(total, f"{path}: its arrays")
+    if reason:
+        raise SchemaError(reason)
 
 
 def _checked_dataset(grp: Any, fd: Field, where: str, g: str) -> Any:
@@ -505,6 +514,9 @@ def _read(path: str | Path, groups: dict[str, tuple[Field, ...]], predictions: b
                                   if fd.name in f[g]} for g, fields in groups.items()}
     except SchemaError:
         raise
+    except MemoryError:
+        raise GraspBenchError(f"{path}: its arrays do not fit in the memory this process may "
+                              "allocate; free memory or raise the limit") from None
     except (OSError, KeyError, ValueError, TypeError, RuntimeError) as exc:
         raise GraspBenchError(f"{path}: not a readable HDF5 file "
                               f"({str(exc).splitlines()[0] if str(exc) else type(exc).__name__})"

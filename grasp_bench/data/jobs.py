@@ -70,6 +70,10 @@ def finished(path: Path) -> dict[str, np.ndarray] | None:
     removed (with a warning) so that the job is done again."""
     if not path.exists():
         return None
+    if not path.is_file():  # a pipe or a device where a job file belongs: never read it
+        log.warning("%s: not a regular file; doing the job again", path)
+        path.unlink(missing_ok=True)
+        return None
     try:
         return load_job(path)
     except JobFileError as exc:

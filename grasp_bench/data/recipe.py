@@ -48,7 +48,8 @@ class GenerateConfig:
     name: str = "grasp_bench-tiny"
     version: str = "0.1.0"
     master_seed: int = 2023
-    #: Which objects: "catalogue" (the 90 household objects), "novel", or "all".
+    #: Which objects: "catalogue" (the 90 household objects), "novel", "imported" (those
+    #: ``objects import`` added to the catalogue given with ``--catalogue``), or "all".
     objects: str = "catalogue"
     #: At most this many objects of each class (0: all of them), first by name.
     objects_per_class: int = 0
@@ -98,8 +99,12 @@ class GenerateConfig:
             value = getattr(self, key)
             require(value <= top, f"{key} = {value} is above its bound {top}; a dataset that "
                     "large is not something this tool can make on one machine")
-        require(self.objects in ("catalogue", "novel", "all"),
-                "objects must be catalogue, novel or all")
+        require(isinstance(self.splits, str) and NAME.fullmatch(self.splits) is not None
+                and ".." not in self.splits,
+                f"splits {self.splits!r} must name a split definition of splits/ (e.g. v1), "
+                "not a path")
+        require(self.objects in ("catalogue", "novel", "imported", "all"),
+                "objects must be catalogue, novel, imported or all")
         require(self.per_class >= 1 and self.grasping_per_class >= 0
                 and self.grasping_test_per_class >= 0,
                 "need per_class >= 1 and grasping_per_class, grasping_test_per_class >= 0")
@@ -143,7 +148,8 @@ def load_splits(version: str) -> dict[str, Any]:
     from grasp_bench.config import load_toml
 
     path = SPLITS_DIR / f"{version}.toml"
-    if not path.is_file():
+    plain = isinstance(version, str) and NAME.fullmatch(version) is not None and ".." not in version
+    if not plain or not path.is_file():  # a name, never a path out of splits/
         valid = sorted(p.stem for p in SPLITS_DIR.glob("*.toml"))
         raise ConfigError(f"unknown split definition {version!r}; valid: {', '.join(valid)}")
     data = load_toml(path)
@@ -166,3 +172,40 @@ def resolve(cfg: GenerateConfig) -> Resolved:
 
 def output_path(out_dir: str | Path, cfg: GenerateConfig) -> Path:
     return Path(out_dir) / f"{cfg.name}-v{cfg.version}.h5"
+
+
+#: Core-seconds of one annealing step of one grasp (measured 2026-12-25: 300 clouds of the
+#: scans preset, 120 grasps x 60 steps, labelled in 198 s on one core beside another job).
+LABEL_STEP_S = 9.2e-5
+#: Core-seconds of one physics execution (the same run: 300 clouds' best labels verified,
+#: up to 6 candidates x 5 executions, in 179 s on one core).
+TRIAL_S = 0.1
+#: Above this the recipe is warned of with its ETA; above REFUSE_S it is refused.
+WARN_S = 12 * 3600
+REFUSE_S = 30 * 24 * 3600
+
+
+def work_estimate(res: Resolved) -> float:
+    """An upper bound on the core-seconds a recipe's labelling and physics take: every class
+    (8) at its counts, each labelled cloud annealed in full, every verify candidate and
+    physics sample executed robust_k times."""
+    cfg, label = res.cfg, res.label
+    scored = cfg.per_class * (1.0 - float(res.splits["train_fraction"]))
+    labelled = 8 * (cfg.per_class if cfg.objects == "novel" else cfg.grasping_per_class + (
+        scored if cfg.label_scored == "all" else cfg.grasping_test_per_class))
+    steps = labelled * label.n_grasps * label.iterations
+    trials = (labelled * cfg.verify_candidates + 8 * cfg.physics_per_class) * cfg.robust_k
+    return steps * LABEL_STEP_S + trials * TRIAL_S
+
+
+def check_work_size(res: Resolved, workers: int) -> str | None:
+    """A recipe that means more than REFUSE_S core-seconds is refused (each count within its
+    bound, their product not); one over WARN_S returns a warning line with its ETA."""
+    core_s = work_estimate(res)
+    hours = core_s / 3600 / max(1, workers)
+    what = (f"{res.cfg.name} is up to {core_s / 3600:,.0f} core-hours of labelling and physics "
+            f"(about {hours:,.1f} h on {max(1, workers)} worker(s))")
+    if core_s > REFUSE_S:
+        raise ConfigError(f"{what}, more than 30 core-days; lower per_class, n_grasps or "
+                          "iterations")
+    return f"{what}; it resumes where it stops" if core_s > WARN_S else None

@@ -67,9 +67,9 @@ class Runner:
         return list(progress(self._pool.map(fn, jobs), total=len(jobs), desc=desc))
 
     def _dask(self, fn: Callable[[Any], Any], jobs: Sequence[Any], desc: str) -> list[Any]:
-        from distributed import Client, as_completed
+        from distributed import as_completed
 
-        client = self.client or Client(self.scheduler)
+        client = self.client or _connect(str(self.scheduler))
         try:
             futures = client.map(fn, list(jobs), pure=False)
             for _ in progress(as_completed(futures), total=len(futures), desc=desc):
@@ -78,3 +78,23 @@ class Runner:
         finally:
             if self.client is None:
                 client.close()
+
+
+#: Seconds to wait for a Dask scheduler before saying it cannot be reached.
+CONNECT_TIMEOUT_S = 10
+
+
+def _connect(address: str) -> Any:
+    """A Dask client of the scheduler at ``address``, or one line saying why there is none
+    (not "cannot write", which a caller's OSError handler would say of it)."""
+    from distributed import Client
+
+    from grasp_bench.errors import GraspBenchError
+
+    try:
+        return Client(address, timeout=CONNECT_TIMEOUT_S)
+    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+        reason = " ".join(str(exc).split())[:160] or type(exc).__name__
+        raise GraspBenchError(f"cannot connect to the Dask scheduler {address!r} ({reason}); "
+                              "start one (`dask scheduler`) or give its address as "
+                              "tcp://HOST:PORT") from None

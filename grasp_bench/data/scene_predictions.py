@@ -8,7 +8,14 @@ from typing import Any
 
 import numpy as np
 
-from grasp_bench.data.h5io import Arrays, read_attrs, read_layout, read_scenes, write_layout
+from grasp_bench.data.h5io import (
+    Arrays,
+    checkpoint_attr,
+    read_attrs,
+    read_layout,
+    read_scenes,
+    write_layout,
+)
 from grasp_bench.data.schema import (
     SCENE_PREDICTION_GROUPS,
     SCENE_PREDICTIONS_FORMAT,
@@ -26,7 +33,8 @@ class ScenePredictionsBuilder:
     ``scenes``: the rows to answer, each once with ``add``; ``targets``: each row's target
     class (what a model of the target task is told)."""
 
-    def __init__(self, dataset: str | Path, split: str, model: str, task: str = "any"):
+    def __init__(self, dataset: str | Path, split: str, model: str, task: str = "any",
+                 checkpoint_sha256: str | None = None):
         from grasp_bench import __version__
 
         if task not in SCENE_TASKS:
@@ -50,6 +58,7 @@ class ScenePredictionsBuilder:
             "dataset_name": attrs["dataset_name"], "dataset_version": attrs["dataset_version"],
             "dataset_content_hash": attrs["content_hash"], "split": split, "model": model,
             "grasp_bench_version": __version__, "task": task}
+        self.attrs.update(checkpoint_attr(checkpoint_sha256))
         self._answers: dict[int, dict[str, np.ndarray]] = {}
 
     def add(self, scene_index: int, position: Any, quaternion: Any, width: Any,

@@ -8,6 +8,7 @@ meshes' vertices and faces, all objects' stacked) and whose other axes are fixed
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 from typing import Any
 
@@ -283,6 +284,17 @@ PREDICTION_ATTRS: dict[str, str] = {
     "grasp_bench_version": "package version that wrote the file",
 }
 
+#: Root attributes a predictions file may carry.
+OPTIONAL_PREDICTION_ATTRS: dict[str, str] = {
+    "checkpoint_sha256": "sha256 of the checkpoint file the predictions were made from (a "
+                         "learnt model's), so that a leaderboard row names it",
+}
+
+
+def checkpoint_sha256_ok(value: Any) -> bool:
+    """Whether ``value`` is a sha256 as a predictions file or an entry records it."""
+    return isinstance(value, str) and re.fullmatch(r"[0-9a-f]{64}", value) is not None
+
 
 def check_optional(present: dict[str, set[str]], groups: dict[str, tuple[Field, ...]],
                    where: str = "") -> list[str]:
@@ -360,6 +372,9 @@ def check_attrs(attrs: dict[str, Any], predictions: bool = False, fmt: str | Non
             shape = f" of shape {np.shape(v)}" if np.ndim(v) else ""
             raise SchemaError(f"root attribute {k} is {type(v).__name__}{shape}, not a single "
                               f"{'integer' if want is int else 'string'}")
+    if predictions and "checkpoint_sha256" in attrs \
+            and not checkpoint_sha256_ok(attrs["checkpoint_sha256"]):
+        raise SchemaError("root attribute checkpoint_sha256 is not 64 lowercase hex digits")
     if attrs["format"] != fmt:
         hint = {SCENES_FORMAT: "; a clutter dataset: read it with data/h5io.read_scenes",
                 FORMAT: "; a single-object dataset"}.get(str(attrs["format"]), "")
@@ -413,6 +428,7 @@ def schema_markdown() -> str:
               "`grasp_bench.api.PredictionsBuilder`, which fills the root attributes.", "",
               "## Root attributes", "", "| attribute | meaning |", "|---|---|"]
     lines += [f"| `{k}` | {v} |" for k, v in PREDICTION_ATTRS.items()]
+    lines += [f"| `{k}` | {v} (optional) |" for k, v in OPTIONAL_PREDICTION_ATTRS.items()]
     lines += ["", "## Optional fields", "",
               "Each set is given whole (every field of it) or not at all; the scorer reports "
               "what a file leaves out as not given (null in the score JSON), never as a "

@@ -63,5 +63,8 @@ def info(path: str | Path, arrays: Any = None, attrs: dict[str, Any] | None = No
     prov = {k: attrs[k] for k in ("dataset_name", "dataset_version", "schema_version",
                                   "grasp_bench_version", "git_revision", "master_seed",
                                   "config_hash", "content_hash", "collision_mesh")}
+    from grasp_bench.data.physics_inputs import dataset_physics
+
+    prov.update(dataset_physics(path, arrays, attrs))  # an edited carried catalogue refused
     cfg = config_of(attrs)["generate"]
     return {"file": str(path), "provenance": prov, "generate": cfg, **summarise(arrays)}

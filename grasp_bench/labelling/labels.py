@@ -9,7 +9,6 @@ predictor of success, and a calibration plot.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -243,7 +242,7 @@ def calibration_plot(trials: Sequence[Trial], out: str | Path, threshold: float,
 def write_report(trials: Sequence[Trial], infos: Sequence[dict[str, Any]], out_dir: str | Path,
                  cfg: AnnealConfig) -> dict[str, Any]:
     """Write trials.json, report.json and calibration.png to ``out_dir``; return the summary."""
-    from grasp_bench.files import write_atomic
+    from grasp_bench.files import json_text, write_atomic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -261,8 +260,8 @@ def write_report(trials: Sequence[Trial], infos: Sequence[dict[str, Any]], out_d
         c["kept"] += i["kept"]
         c["colliding"] += i["colliding"]
     summary["labels_per_class"] = per_class
-    write_atomic(out / "trials.json", json.dumps([t.__dict__ for t in trials]))
-    write_atomic(out / "clouds.json", json.dumps(list(infos), indent=1))
-    write_atomic(out / "report.json", json.dumps(summary, indent=1))
+    write_atomic(out / "trials.json", json_text([t.__dict__ for t in trials], indent=None))
+    write_atomic(out / "clouds.json", json_text(list(infos)))
+    write_atomic(out / "report.json", json_text(summary))
     calibration_plot(trials, out / "calibration.png", cfg.threshold)
     return summary

@@ -200,6 +200,12 @@ def import_meshes(folder: str | Path, out: str | Path, *, manifest: str | Path |
     if not scale > 0:
         raise ConfigError(f"scale must be positive, found {scale}")
     specs = read_import_manifest(manifest)
+    inside = folder.resolve()
+    for spec in specs:  # a row may name only a file of the folder (links resolved)
+        if Path(spec.file).is_absolute() or not (inside / spec.file).resolve().is_relative_to(
+                inside):
+            raise ConfigError(f"{manifest}: file {spec.file!r} lies outside {folder}; a row "
+                              "names a mesh inside the folder it imports (copy it there)")
     if cfg is None:
         # Densities and friction of the published recipe, so imports weigh like its objects.
         recipe = DEFAULT_CATALOGUE / "recipe.toml"

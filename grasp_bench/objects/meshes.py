@@ -109,7 +109,10 @@ def rest_pose(mesh: trimesh.Trimesh, pose: str = "stable") -> np.ndarray:
 
     if pose not in POSES:
         raise BadMeshError(f"pose {pose!r} is not one of {', '.join(POSES)}")
-    transforms, probs = mesh.compute_stable_poses(n_samples=1)
+    import trimesh
+
+    transforms, probs = trimesh.poses.compute_stable_poses(
+        _pose_hull(mesh), center_mass=mesh.center_mass, n_samples=1)
     if not len(transforms):
         rest = np.eye(4)
     elif pose == "stable":
@@ -131,6 +134,29 @@ def rest_pose(mesh: trimesh.Trimesh, pose: str = "stable") -> np.ndarray:
         # Quarter turn so that the long side of the rectangle lies along x.
         yaw[:2, :2] = np.array([[0.0, -1.0], [1.0, 0.0]]) @ yaw[:2, :2]
     return yaw @ rest
+
+
+#: The stable-pose analysis is quadratic in the hull's faces (82k faces: minutes); hulls with
+#: more vertices are reduced to one vertex a cell of a 24-cell grid first.
+MAX_HULL_VERTICES = 1500
+
+
+def _pose_hull(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """The convex hull the resting poses are computed on: the mesh's, or where that has more
+    than MAX_HULL_VERTICES vertices, the hull of its vertex farthest from the centre in each
+    cell of a grid 24 cells across (a scan's facets to within 1/24 of its size)."""
+    import trimesh
+
+    hull = mesh.convex_hull
+    v = np.asarray(hull.vertices, dtype=np.float64)
+    if len(v) <= MAX_HULL_VERTICES:
+        return hull
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    cell = np.floor((v - lo) / (float((hi - lo).max()) / 24.0 + 1e-12)).astype(np.int64)
+    far = np.linalg.norm(v - v.mean(axis=0), axis=1)
+    order = np.lexsort((-far, cell[:, 2], cell[:, 1], cell[:, 0]))  # farthest first a cell
+    _, first = np.unique(cell[order], axis=0, return_index=True)
+    return trimesh.Trimesh(v[order[first]], process=False).convex_hull
 
 
 def up_axis_change(transform: np.ndarray) -> float:

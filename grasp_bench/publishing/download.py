@@ -14,9 +14,10 @@ is reported.
 
 An archive ``DIR/X.tar.gz`` is extracted into ``DIR/X/`` (when all its members lie in one
 top folder, that folder's contents), through a temporary folder renamed when complete; the
-last file written into it is ``DIR/X/.grasp_bench-archive.sha256``, the archive's sha256.
-A folder ``DIR/X`` is used as it is only when that marker names the archive's sha256; any
-other is extracted again and replaced. An archive with a member that would land outside
+last file written into it is ``DIR/X/.grasp_bench-archive.sha256``, the archive's sha256
+and each extracted file's. A folder ``DIR/X`` is used as it is only when that marker names
+the archive's sha256 and every file is still the one extracted; any other is extracted again
+and replaced. An archive with a member that would land outside
 the target (absolute, ``..``), a link that points outside it (judged from the top folder
 when that folder becomes the target, and resolved again once extracted), or a device or
 pipe, is refused with nothing extracted, and removed; an archive that cannot be extracted
@@ -420,17 +421,33 @@ def _check_links(root: Path) -> str | None:
 
 
 def _extracted(target: Path, sha256: str) -> bool:
-    """True when ``target`` is a folder extracted from the archive with this sha256."""
+    """True when ``target`` is a folder extracted from the archive with this sha256 and
+    every file in it is still the one extracted (the marker lists each one's sha256)."""
     try:
-        return (target.is_dir() and not target.is_symlink()
-                and (target / MARKER).read_text().strip() == sha256)
+        if not target.is_dir() or target.is_symlink():
+            return False
+        lines = (target / MARKER).read_text().splitlines()
+        return bool(lines) and lines[0] == sha256 and lines[1:] == _listing(target)
     except (OSError, UnicodeDecodeError):
         return False
 
 
+def _listing(root: Path) -> list[str]:
+    """``SHA256 RELATIVE_PATH`` of every file under ``root`` but the marker, sorted."""
+    from grasp_bench.files import file_sha256
+
+    rows = []
+    for path in sorted(p for p in root.rglob("*") if p.is_file() or p.is_symlink()):
+        rel = path.relative_to(root).as_posix()
+        if rel in (MARKER, f"{MARKER}.part"):
+            continue
+        rows.append(f"{file_sha256(path) if path.is_file() else 'link'} {rel}")
+    return rows
+
+
 def _write_marker(root: Path, sha256: str) -> None:
     part = root / f"{MARKER}.part"
-    part.write_text(f"{sha256}\n")
+    part.write_text("\n".join([sha256, *_listing(root)]) + "\n")
     os.replace(part, root / MARKER)
 
 

@@ -1,10 +1,12 @@
-"""The registry of published dataset versions (``registry.toml``): for each ``name@version``
-its files (name, size, sha256), the mirrors that host them, its licence and its citation.
+"""The registry of published dataset versions and checkpoints (``registry.toml``): for each
+``name@version`` its files (name, size, sha256), the mirrors that host them, its licence and
+its citation.
 
-A registry is a TOML file with one table per version, ``[datasets."NAME@VERSION"]``. The one
-shipped with grasp_bench is ``grasp_bench/registry.toml``; a lab points at its own with
-``--registry FILE`` (download, cite). ``grasp-bench release`` prints the entry of a new
-version, ready to paste.
+A registry is a TOML file with one table per version, ``[datasets."NAME@VERSION"]``, and one
+per trained network, ``[checkpoints."NAME@VERSION"]`` (its model, the dataset it was trained
+on and its sha256: what a leaderboard entry names). The one shipped with grasp_bench is
+``grasp_bench/registry.toml``; a lab points at its own with ``--registry FILE`` (download,
+cite). ``grasp-bench release`` prints the entry of a new version, ready to paste.
 """
 
 from __future__ import annotations
@@ -174,8 +176,28 @@ class _Table:
 
 
 @dataclass(frozen=True)
+class _CheckpointTable:
+    """The keys of one ``[checkpoints."NAME@VERSION"]`` table."""
+
+    model: str
+    #: The dataset it was trained on (NAME@VERSION) and that file's content hash.
+    trained_on: str
+    dataset_content_hash: str
+    #: sha256 of the checkpoint file: what a leaderboard entry's checkpoint_sha256 names.
+    sha256: str
+    description: str = ""
+    licence: str = ""
+    mirrors: tuple[str, ...] = ()
+    files: tuple[FileEntry, ...] = ()
+    citation: dict[str, Any] = field(default_factory=dict)
+    note: str = ""
+    #: The command that trains it again (bit for bit on the machine class it names).
+    regenerate: str = ""
+
+
+@dataclass(frozen=True)
 class DatasetEntry:
-    """One published dataset version."""
+    """One published dataset version, or (``kind`` "checkpoint") one trained network."""
 
     name: str
     version: str
@@ -189,6 +211,11 @@ class DatasetEntry:
     regenerate: str = ""
     content_hash: str = ""
     config_hash: str = ""
+    kind: str = "dataset"
+    #: A checkpoint's: its model, the dataset it was trained on, its file's sha256.
+    model: str = ""
+    trained_on: str = ""
+    sha256: str = ""
 
     @property
     def spec(self) -> str:
@@ -222,7 +249,8 @@ class Registry:
         name, version = parse_spec(spec)
         versions = self.versions(name)
         if not versions:
-            raise ConfigError(f"unknown dataset {name!r} in {self.path}; valid names are: "
+            raise ConfigError(f"unknown dataset or checkpoint {name!r} in {self.path}; valid "
+                              "names are: "
                               f"{', '.join(self.names()) or '(none)'}")
         if version is None:
             releases = [v for v in versions if "-" not in v]
@@ -258,10 +286,10 @@ def load_registry(path: str | Path | None = None) -> Registry:
 def registry_from_dict(data: dict[str, Any], path: Path) -> Registry:
     """Check a registry's parsed TOML (``path`` names it in errors) as :func:`load_registry`
     does."""
-    unknown = sorted(set(data) - {"registry_version", "datasets"})
+    unknown = sorted(set(data) - {"registry_version", "datasets", "checkpoints"})
     if unknown:
         raise ConfigError(f"{path}: unknown top-level key(s) {', '.join(unknown)}; valid keys "
-                          "are: registry_version, datasets")
+                          "are: registry_version, datasets, checkpoints")
     if data.get("registry_version", REGISTRY_VERSION) != REGISTRY_VERSION:
         raise ConfigError(f"{path}: registry_version {data['registry_version']!r} is not "
                           f"supported (this grasp_bench reads {REGISTRY_VERSION})")
@@ -279,13 +307,7 @@ def registry_from_dict(data: dict[str, Any], path: Path) -> Registry:
         if version is None:
             raise ConfigError(f"{where}: the key must name a version (NAME@VERSION)")
         t = from_dict(_Table, table, where)
-        if t.mirrors and not t.files:
-            raise ConfigError(f"{where}: mirrors are listed but no files; add the files "
-                              "(name, size, sha256) that 'grasp-bench release' printed")
-        for url in t.mirrors:
-            if not re.match(r"(https?|file)://", url):
-                raise ConfigError(f"{where}.mirrors: {url!r} is not an http(s):// or file:// "
-                                  "URL")
+        _check_mirrors(t.mirrors, t.files, where)
         names = [f.name for f in t.files]
         if len(set(names)) != len(names):
             raise ConfigError(f"{where}.files: a file name is listed twice")
@@ -294,7 +316,60 @@ def registry_from_dict(data: dict[str, Any], path: Path) -> Registry:
             mirrors=t.mirrors, files=t.files,
             citation=citation_from_table(t.citation, f"{where}.citation"), note=t.note,
             regenerate=t.regenerate, content_hash=t.content_hash, config_hash=t.config_hash))
+    entries += _checkpoint_entries(data.get("checkpoints", {}), path)
+    specs = [e.spec for e in entries]
+    twice = sorted({s for s in specs if specs.count(s) > 1})
+    if twice:
+        raise ConfigError(f"{path}: {twice[0]} is both a dataset and a checkpoint; give one "
+                          "of them another name")
     return Registry(path, tuple(entries))
+
+
+def _check_mirrors(mirrors: tuple[str, ...], files: tuple[FileEntry, ...], where: str) -> None:
+    """Mirrors only with the files they serve, each an http(s):// or file:// URL."""
+    if mirrors and not files:
+        raise ConfigError(f"{where}: mirrors are listed but no files; add the files (name, "
+                          "size, sha256) that 'grasp-bench release' printed")
+    for url in mirrors:
+        if not re.match(r"(https?|file)://", url):
+            raise ConfigError(f"{where}.mirrors: {url!r} is not an http(s):// or file:// URL")
+
+
+def _checkpoint_entries(tables: Any, path: Path) -> list[DatasetEntry]:
+    """The ``[checkpoints."NAME@VERSION"]`` tables of a registry, checked."""
+    if not isinstance(tables, dict):
+        raise ConfigError(f"{path}: 'checkpoints' must be a table of [checkpoints.\"NAME@"
+                          "VERSION\"]")
+    entries = []
+    for spec, table in tables.items():
+        where = f"{path}: checkpoints.\"{spec}\""
+        try:
+            name, version = parse_spec(spec)
+        except ConfigError:
+            name, version = "", None
+        if version is None:
+            raise ConfigError(f"{where}: the key must be NAME@VERSION with a semantic version "
+                              "(e.g. graspcaps-tiny-seed0@0.1.0)")
+        t = from_dict(_CheckpointTable, table, where)
+        if not _SHA256.fullmatch(t.sha256) or not _SHA256.fullmatch(t.dataset_content_hash):
+            raise ConfigError(f"{where}: sha256 and dataset_content_hash must be 64 lower-case "
+                              "hex digits")
+        if parse_spec(t.trained_on)[1] is None:
+            raise ConfigError(f"{where}.trained_on: {t.trained_on!r} must be NAME@VERSION")
+        if len(t.files) > 1 or any(f.sha256 != t.sha256 for f in t.files):
+            raise ConfigError(f"{where}.files: a checkpoint is one file, whose sha256 is the "
+                              "entry's sha256")
+        _check_mirrors(t.mirrors, t.files, where)
+        citation = (citation_from_table(t.citation, f"{where}.citation") if t.citation else
+                    Citation("misc", re.sub(r"[^A-Za-z0-9_:.+-]", "-", f"{name}-{version}"),
+                             (("title", f"{name}: a {t.model} checkpoint of grasp_bench, "
+                                        f"version {version}"),)))
+        entries.append(DatasetEntry(
+            name=name, version=version, description=t.description, licence=t.licence,
+            mirrors=t.mirrors, files=t.files, citation=citation, note=t.note,
+            regenerate=t.regenerate, kind="checkpoint", model=t.model,
+            trained_on=t.trained_on, sha256=t.sha256))
+    return entries
 
 
 def cite(spec: str, registry: str | Path | Registry | None = None) -> str:

@@ -214,10 +214,16 @@ def release(h5_path: str | Path, out_dir: str | Path) -> tuple[Path, str]:
     if content_hash(arrays) != attrs["content_hash"]:
         raise ChecksumError(f"{h5}: its arrays do not match its recorded content hash; the "
                             "file is damaged or was edited: regenerate it before releasing")
-    data = info(h5, arrays, attrs)
+    data = info(h5, arrays, attrs)  # runs the carried catalogue's checks (physics_inputs)
     p = data["provenance"]
     name, version = str(p["dataset_name"]), str(p["dataset_version"])
     _check_publishable(h5, name, version)
+    from grasp_bench.publishing.registry import published_check
+
+    published = published_check(name, version, str(attrs["content_hash"]))
+    if published is not None and not published[0]:  # the same name@version, other bits
+        raise ConfigError(f"{h5}: {published[1]}; release it under another version (the "
+                          "generate preset's version) or regenerate it")
     preset = matching_preset(p["config_hash"])
     regenerate = f"grasp-bench generate --preset {preset} --out-dir DIR" if preset else ""
     citation = dataset_citation(name, version,

@@ -24,6 +24,45 @@ PER_CLOUD: tuple[tuple[str, str, bool], ...] = (
 )
 
 
+#: The range of each per-cloud value a score may hold (None: not measured).
+_RANGE = {"correct": (0.0, 1.0), "fitness_mae": (0.0, 1.0), "rotation_deg": (0.0, 180.0),
+          "collision_free": (0.0, 1.0), "physics": (0.0, 1.0), "robust": (0.0, 1.0),
+          "precision": (0.0, 1.0)}
+
+
+def check_score(score: Any, name: str) -> None:
+    """Raise GraspBenchError naming the first thing that makes ``score`` not a score JSON of
+    `grasp-bench score` (its identity, one row a cloud, each value in its range)."""
+    how = "give the JSON `grasp-bench score --out FILE` wrote"
+    if not isinstance(score, dict):
+        raise GraspBenchError(f"score {name} is a JSON {type(score).__name__}, not an object; "
+                              f"{how}")
+    for key in ("model", "dataset", "dataset_content_hash", "split"):
+        if not isinstance(score.get(key), str) or not score[key]:
+            raise GraspBenchError(f"score {name} has no {key!r} (a string); {how}")
+    rows = score.get("per_cloud")
+    if not isinstance(rows, list) or not rows:
+        raise GraspBenchError(f"score {name} has no per-cloud rows (a non-empty list "
+                              "'per_cloud'); score the whole split again with this version")
+    seen: set[int] = set()
+    for k, row in enumerate(rows):
+        where = f"score {name}, per_cloud[{k}]"
+        if not isinstance(row, dict):
+            raise GraspBenchError(f"{where} is not an object; {how}")
+        ident = row.get("cloud_index")
+        if isinstance(ident, bool) or not isinstance(ident, int) or ident < 0 or ident in seen:
+            raise GraspBenchError(f"{where}: cloud_index must be a whole number >= 0, once a "
+                                  f"cloud (found {ident!r}); {how}")
+        seen.add(ident)
+        for key, (low, high) in _RANGE.items():
+            v = row.get(key)
+            if v is None:
+                continue
+            if not isinstance(v, int | float) or not np.isfinite(v) or not low <= v <= high:
+                raise GraspBenchError(f"{where}: {key} {v!r} is not a number in [{low:g}, "
+                                      f"{high:g}]; {how}")
+
+
 def _column(score: dict[str, Any], key: str) -> np.ndarray:
     return np.array([np.nan if row.get(key) is None else float(row[key])
                      for row in score["per_cloud"]], dtype=np.float64)
@@ -31,10 +70,17 @@ def _column(score: dict[str, Any], key: str) -> np.ndarray:
 
 def compare(a: dict[str, Any], b: dict[str, Any]) -> dict[str, Any]:
     """Paired comparison of two score dicts (``Evaluator.score``) of one dataset and split."""
+    check_score(a, "A")
+    check_score(b, "B")
     for k in ("dataset", "dataset_content_hash", "split"):
         if a.get(k) != b.get(k):
             raise GraspBenchError(f"the two scores are of different {k}s ({a.get(k)!r} and "
                                   f"{b.get(k)!r}); compare scores of one dataset and split")
+    if a.get("physics_sha256") and b.get("physics_sha256") and (
+            a["physics_sha256"] != b["physics_sha256"]):  # one file, other catalogues
+        raise GraspBenchError("the two scores' trials read other physics (physics_sha256 "
+                              f"{a['physics_sha256'][:12]} and {b['physics_sha256'][:12]}); "
+                              "score both against the catalogue the dataset carries")
     for s, name in ((a, "A"), (b, "B")):
         if "per_cloud" not in s:
             raise GraspBenchError(f"score {name} has no per-cloud results; score it again "

@@ -30,7 +30,6 @@ rest are not given (None), never computed from invented answers.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -39,7 +38,7 @@ import numpy as np
 from grasp_bench.classes import CLASSES
 from grasp_bench.data.h5io import config_of, read
 from grasp_bench.errors import GraspBenchError
-from grasp_bench.files import file_sha256
+from grasp_bench.files import file_sha256, json_text
 from grasp_bench.scoring import metrics as M
 from grasp_bench.scoring.trials import ScoreConfig, execute
 from grasp_bench.scoring.validate import validate_predictions
@@ -118,7 +117,8 @@ class Evaluator:
         out: dict[str, Any] = {
             "model": str(pattrs["model"]), "dataset": f"{self.attrs['dataset_name']}@"
             f"{self.attrs['dataset_version']}", "dataset_content_hash": self.attrs["content_hash"],
-            "split": self.split, "predictions_sha256": file_sha256(path), "clouds": len(rows),
+            "split": self.split, "predictions_sha256": file_sha256(path),
+            "checkpoint_sha256": pattrs.get("checkpoint_sha256"), "clouds": len(rows),
             "given": {"classes": "predicted_class" in cl, "per_point": "point_fitness" in cl}}
         guess = cl["predicted_class"][order].astype(int) if out["given"]["classes"] else None
         out.update(_classification(truth, guess))
@@ -139,7 +139,8 @@ class Evaluator:
                             "rotation_error_deg": cfg.rotation_error_deg,
                             "precision_k": cfg.precision_k}
         if cfg.physics:
-            results = execute(self, ranked, cfg, catalogue, runner)
+            results, inputs = execute(self, ranked, cfg, catalogue, runner)
+            out.update(inputs)  # the physics the trials read (data/physics_inputs.py)
             for r, res in results.items():
                 per_cloud[r].update(res)
             vals = [per_cloud[int(r)] for r in rows]
@@ -170,7 +171,7 @@ class Evaluator:
             raise GraspBenchError(f"trials: cloud row {bad[0]} is not a row of {self.dataset_path} "
                                   f"(0..{n - 1}) with a top grasp; pass rows with their grasps")
         return execute(self, {int(r): list(g) for r, g in grasps.items()}, cfg or ScoreConfig(),
-                       None, runner)
+                       None, runner)[0]
 
     def _per_class(self, per_cloud: dict[int, dict[str, Any]], cfg: ScoreConfig
                    ) -> dict[str, Any]:
@@ -313,7 +314,7 @@ class Evaluator:
 
 def score_json(result: dict[str, Any]) -> str:
     """The score as the JSON ``score --json`` prints (per-cloud rows included)."""
-    return json.dumps(result, indent=1)
+    return json_text(result)
 
 
 def _fmt_rate(rate: dict[str, Any] | None) -> str:

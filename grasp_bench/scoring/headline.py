@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from grasp_bench.errors import SchemaError
-from grasp_bench.scoring.leaderboard import DECIDING, METRICS, cell_text, load_entries
+from grasp_bench.scoring.leaderboard import DECIDING, METRICS, cell_text, load_entries, md_cell
 
 #: The rows of the README's headline table: each model as the README names it, in order.
 HEADLINE_MODELS = (
@@ -63,7 +63,7 @@ def headline(entries_dir: str | Path, dataset: str = "grasp_bench-thesis", split
             continue
         e = rows[0]
         clouds.add(e["clouds"])
-        preset = f" ({e['preset']})" if e.get("preset") else ""
+        preset = f" ({md_cell(e['preset'])})" if e.get("preset") else ""
         # Intervals stay on the leaderboard: the headline is mean ± sd over seeds.
         cells = [cell_text(_without_interval(e["metrics"].get(k)), r) for k, _, r in shown]
         md.append(f"| {name}{preset} | {len(e['seeds'])} | " + " | ".join(cells) + " |")

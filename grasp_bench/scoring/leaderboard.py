@@ -21,75 +21,46 @@ import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
+from urllib.parse import quote
 
 from grasp_bench.errors import SchemaError
+from grasp_bench.scoring.entry_schema import (
+    LOOP_SPLITS,
+    METRICS,
+    REFERENCE_MODELS,
+    validate_entry,
+)
 from grasp_bench.scoring.leaderboard_page import Cell, Column, Link, Row, Table, page
-from grasp_bench.scoring.spread import check_seed_fields, disagree, seed_fields, spread_text
+from grasp_bench.scoring.spread import disagree, seed_fields, spread_text
 
 #: The committed leaderboard of a source checkout: ``leaderboard/entries`` and the generated
 #: pages beside it (the command reads ``leaderboard/entries`` of the current folder, or
 #: ``--entries``).
 LEADERBOARD_DIR = Path(__file__).resolve().parents[2] / "leaderboard"
 
-#: Metrics of an entry, their labels, and whether they are rates (shown as %); the order is
-#: the tables': the deciding ones first. Lower is better only for the rotation error.
-METRICS: tuple[tuple[str, str, bool], ...] = (
-    ("physics_success", "physics success", True),
-    ("robust_success", "robust success", True),
-    ("classification", "classification", True),
-    # In the loop (scoring/loop_scoring.py): successes / attempts, and the share of the
-    # objects (declutter) or of the targets (target) lifted.
-    ("grasp_success", "grasp success", True),
-    ("declutter_rate", "declutter rate", True),
-    ("target_rate", "target rate", True),
-    ("fitness_accuracy", "fitness acc.", True),
-    ("fitness_skill", "fitness skill", False),
-    ("fitness_auc", "fitness AUC", False),
-    ("rotation_error_deg", "rotation err. (deg)", False),
-    ("rotation_skill", "rotation skill", False),
-    ("collision_free", "collision-free", True),
-    ("precision_at_5", "precision@5", True),
-    # Clutter (scoring/scene_scoring.py): each layout's grasp success, and the share of top
-    # grasps that moved another object.
-    ("pile_success", "pile success", True),
-    ("packed_success", "packed success", True),
-    ("knocked", "knocked others", True),
-)
-
 #: The metrics the page shows before its switch is turned (the rest are one click away).
 DECIDING = ("physics_success", "robust_success", "classification", "grasp_success",
             "declutter_rate", "target_rate")
 
-#: The tables of the loop: one per task and layout (split), of the protocol's runs.
+#: The loop's tables' dataset name.
 LOOP_DATASET = "grasp_bench-loop"
-LOOP_SPLITS = ("declutter-pile", "declutter-packed", "target-pile", "target-packed")
 
 #: Which end of each metric is better (for the first click on its heading).
 LOWER_IS_BETTER = frozenset({"rotation_error_deg", "knocked"})
-
-#: The reference rows every table carries (scoring/references.py), in the order shown.
-REFERENCE_MODELS = ("oracle", "heuristic", "constant", "random")
 
 #: What make_entry needs of each score dict (a loop result: of each run).
 _SCORE_KEYS = ("model", "dataset", "dataset_content_hash", "split", "clouds",
                "predictions_sha256", "classification", "fitness_accuracy", "physics_success")
 _LOOP_KEYS = ("model", "dataset", "dataset_content_hash", "split", "clouds",
               "predictions_sha256", "grasp_success")
-_HEX64 = re.compile(r"^[0-9a-f]{64}$")
-_REQUIRED = {"model": str, "dataset": str, "split": str, "metrics": dict, "reported": bool}
-_MEASURED = {"content_hash": str, "seeds": list, "parameters": int, "predictions_sha256": list,
-             "command": str, "grasp_bench_version": str}
-
-
-def _parse_spec(spec: str) -> tuple[str | None, str | None]:
-    """The registry's NAME@VERSION rule; (None, None) where it does not hold."""
-    from grasp_bench.errors import ConfigError
-    from grasp_bench.publishing.registry import parse_spec
-
-    try:
-        return parse_spec(spec)
-    except ConfigError:
-        return None, None
+#: Markdown's inline specials (a backslash first, so that the escapes are not escaped again).
+_MD_SPECIAL = re.compile(r"([\\`*_\[\]|#])")
+def md_cell(text: Any) -> str:
+    """``text`` as one Markdown table cell shows it, whatever it holds: on one line, its
+    Markdown specials (the cell separator ``|`` too) escaped, its HTML as text."""
+    one = re.sub(r"[\x00-\x1f\x7f]+", " ", str(text))
+    one = one.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return _MD_SPECIAL.sub(r"\\\1", one).strip()
 
 
 def _value(metric: Any) -> float | None:
@@ -109,9 +80,12 @@ def _interval(metric: Any) -> list[float] | None:
 
 
 def make_entry(scores: Sequence[dict[str, Any]], *, seeds: Sequence[int], parameters: int,
-               command: str, preset: str = "", notes: str = "") -> dict[str, Any]:
+               command: str, preset: str = "", notes: str = "",
+               checkpoints: Sequence[str] = ()) -> dict[str, Any]:
     """One entry from the score dicts of the same model on the same dataset and split, one
-    per seed (in the order of ``seeds``)."""
+    per seed (in the order of ``seeds``). A learnt model's entry names each seed's checkpoint
+    (its sha256): the one its predictions file or loop result records, or ``checkpoints``
+    (one sha256 a seed) where they record none."""
     from grasp_bench import __version__
 
     if not scores:
@@ -129,6 +103,9 @@ def make_entry(scores: Sequence[dict[str, Any]], *, seeds: Sequence[int], parame
         raise SchemaError(f"{len(scores)} scores for seeds {list(seeds)}: give one distinct "
                           "seed per score")
     first = scores[0]
+    if len({s["physics_sha256"] for s in scores if s.get("physics_sha256")}) > 1:
+        raise SchemaError("the scores' trials read other physics (physics_sha256 differs); "
+                          "score every seed against the catalogue the dataset carries")
     for key in ("model", "dataset", "dataset_content_hash", "split"):
         if any(s[key] != first[key] for s in scores):
             raise SchemaError(f"the scores differ in {key}; an entry averages seeds of one model "
@@ -166,80 +143,40 @@ def make_entry(scores: Sequence[dict[str, Any]], *, seeds: Sequence[int], parame
     }
     if loop:
         entry["shipped_protocol"] = all(s.get("shipped_protocol") is True for s in scores)
+    if first.get("physics_sha256"):  # what the trials read of the catalogue
+        entry["physics_sha256"] = first["physics_sha256"]
+    named = _checkpoints(scores, list(checkpoints))
+    if named:
+        entry["checkpoint_sha256"] = named
     validate_entry(entry)
     return entry
 
 
-def validate_entry(entry: Any, where: str = "entry") -> None:
-    """Raise SchemaError naming the first thing wrong with a leaderboard entry."""
-    if not isinstance(entry, dict):
-        raise SchemaError(f"{where}: an entry is a JSON object")
-    need = dict(_REQUIRED)
-    if entry.get("reported") is True:
-        need["source"] = str
-    else:
-        need.update(_MEASURED)
-    for key, kind in need.items():
-        if key not in entry:
-            raise SchemaError(f"{where}: missing {key!r}")
-        if not isinstance(entry[key], kind) or (kind is int and isinstance(entry[key], bool)):
-            raise SchemaError(f"{where}: {key!r} must be of type {kind.__name__}")
-    _, version = _parse_spec(entry["dataset"])
-    if version is None:
-        raise SchemaError(f"{where}: dataset must be NAME@MAJOR.MINOR.PATCH, not "
-                          f"{entry['dataset']!r}")
-    if entry["split"] not in ("train", "test", "novel", *LOOP_SPLITS):
-        raise SchemaError(f"{where}: split must be train, test or novel (or a loop table's: "
-                          f"{', '.join(LOOP_SPLITS)})")
-    unknown = set(entry["metrics"]) - {k for k, _, _ in METRICS}
-    if unknown:
-        raise SchemaError(f"{where}: unknown metrics {sorted(unknown)}")
-    for key, _, rate in METRICS:
-        m = entry["metrics"].get(key)
-        if m is None:
-            continue
-        if not isinstance(m, dict) or not all(
-                isinstance(m.get(f), int | float) or (f != "mean" and m.get(f) is None)
-                for f in ("mean", "std", "n")):
-            raise SchemaError(f"{where}: metrics.{key} must be {{mean, std, n}} numbers "
-                              "(std and n may be null) or null")
-        if rate and not 0.0 <= m["mean"] <= 1.0:
-            raise SchemaError(f"{where}: metrics.{key}.mean {m['mean']} is not a rate in [0, 1]")
-        if m.get("std") is not None and m["std"] < 0:
-            raise SchemaError(f"{where}: metrics.{key}.std is negative")
-        ci = m.get("ci95")
-        if ci is not None and not (isinstance(ci, list) and len(ci) == 2
-                                   and all(isinstance(v, int | float) for v in ci)
-                                   and ci[0] <= ci[1]):
-            raise SchemaError(f"{where}: metrics.{key}.ci95 must be [low, high] or absent")
-    plots = entry.get("plots", [])
-    if not (isinstance(plots, list) and all(
-            isinstance(p, str) and p and not p.startswith("/") and ":" not in p for p in plots)):
-        raise SchemaError(f"{where}: 'plots' must be a list of relative paths (from the "
-                          "page's folder, e.g. ../docs/curves.png)")
-    if entry["reported"]:
-        return
-    if not _HEX64.match(entry["content_hash"]):
-        raise SchemaError(f"{where}: content_hash must be 64 hex digits")
-    if not entry["seeds"] or len(entry["predictions_sha256"]) != len(entry["seeds"]):
-        raise SchemaError(f"{where}: one predictions_sha256 per seed, and at least one seed")
-    if not all(isinstance(h, str) and _HEX64.match(h) for h in entry["predictions_sha256"]):
-        raise SchemaError(f"{where}: predictions_sha256 must be 64 hex digits each")
-    for key, _, _ in METRICS:
-        m = entry["metrics"].get(key)
-        if m is not None and m.get("n") != len(entry["seeds"]):
-            raise SchemaError(f"{where}: metrics.{key}.n must equal the number of seeds")
-        if m is not None:
-            check_seed_fields(m, len(entry["seeds"]), f"{where}: metrics.{key}")
-    if not isinstance(entry.get("shipped_protocol", False), bool):
-        raise SchemaError(f"{where}: 'shipped_protocol' must be true or false")
-    reference = entry.get("reference", False)
-    if not isinstance(reference, bool):
-        raise SchemaError(f"{where}: 'reference' must be true or false")
-    if (entry["parameters"] < 0 or (entry["parameters"] == 0 and not reference)
-            or not entry["command"].strip()):
-        raise SchemaError(f"{where}: parameters must be > 0 (0 for a reference row) and "
-                          "command not empty")
+def checkpoint_of(score: dict[str, Any]) -> str | None:
+    """The checkpoint sha256 a score (from its predictions file) or a loop result (its
+    policy's settings) records, or None."""
+    settings = score.get("settings")
+    found = score.get("checkpoint_sha256") or (
+        settings.get("checkpoint_sha256") if isinstance(settings, dict) else None)
+    return found if isinstance(found, str) and found else None
+
+
+def _checkpoints(scores: Sequence[dict[str, Any]], given: list[str]) -> list[str]:
+    """Each seed's checkpoint sha256 (empty when none is named): recorded, or given."""
+    recorded = [checkpoint_of(s) for s in scores]
+    if given:
+        if len(given) != len(scores):
+            raise SchemaError(f"{len(given)} checkpoints for {len(scores)} scores: give one "
+                              "checkpoint per seed, in the order of the scores")
+        for k, (r, g) in enumerate(zip(recorded, given, strict=True)):
+            if r is not None and r != g:
+                raise SchemaError(f"score {k + 1} was predicted from checkpoint {r[:12]}, not "
+                                  f"from the {g[:12]} given; pass the checkpoint that made it")
+        return list(given)
+    if any(recorded) and not all(recorded):
+        raise SchemaError("some scores name their checkpoint and some do not; pass "
+                          "--checkpoint FILE once per seed")
+    return [r for r in recorded if r is not None]
 
 
 def entry_name(entry: dict[str, Any]) -> str:
@@ -369,9 +306,7 @@ def _loop_provenance(split: str, rows: list[tuple[Path, dict[str, Any]]]) -> str
     task, _, layout = split.partition("-")
     if all(e.get("shipped_protocol") is True for _, e in rows if not e["reported"]):
         return (f"the shipped one, `grasp-bench declutter POLICY --task {task} --scenes "
-                f"{layout}` plays these rounds (the reference rows' runs predate the fresh "
-                "trial world a round: a rerun may differ in a few rounds, "
-                "docs/stages/loop.md#what-is-left)")
+                f"{layout}` plays these rounds, the same bytes on any number of workers")
     return ("not the shipped one: its constants or its catalogue differ from the "
             "loop-default preset's and the committed catalogue (see each entry's command)")
 
@@ -433,10 +368,11 @@ def _row(path: Path, e: dict[str, Any]) -> list[str]:
     if e["split"] in LOOP_SPLITS and not e["reported"]:
         seeds += f"; {e['clouds']:,} rounds"
     params = f"{e['parameters']:,}" if e.get("parameters") else "-"
-    where = e["source"] if e["reported"] else f"[{path.name}](entries/{path.name})"
+    where = (md_cell(e["source"]) if e["reported"] else
+             f"[{md_cell(path.name)}](entries/{quote(path.name)})")
     deciding = [cell_text(e["metrics"].get(k), r) for k, _, r in METRICS if k in DECIDING]
     rest = [cell_text(e["metrics"].get(k), r) for k, _, r in _REST]
-    return [label(e), *deciding, seeds, kind(e), *rest, params, where]
+    return [md_cell(label(e)), *deciding, seeds, kind(e), *rest, params, where]
 
 
 def shown(rows: list[tuple[Path, dict[str, Any]]]) -> list[bool]:

@@ -59,7 +59,7 @@ def score_scenes(dataset: str | Path, predictions: str | Path, catalogue: Catalo
 
     arrays, attrs = read_scenes(dataset, verify=True)
     pred, pattrs = read_scene_predictions(predictions)
-    sc, so = arrays["scenes"], arrays["scene_objects"]
+    sc = arrays["scenes"]
     where = f"{predictions}"
     if pattrs["dataset_content_hash"] != attrs["content_hash"]:
         raise SplitError(f"{where} answers another file (content hash "
@@ -74,22 +74,10 @@ def score_scenes(dataset: str | Path, predictions: str | Path, catalogue: Catalo
                          f"{len(rows)}; answer every scene of the split once")
     g = pred["grasps"]
     _check_values(where, g, MAX_WIDTH)
-    names = arrays["objects"]["name"].astype(str)
-    jobs = []
-    for r in rows:
-        top = np.flatnonzero((g["scene_index"] == r) & (g["rank"] == 0))
-        if len(top) != 1:
-            raise SplitError(f"{where}: scene {r} has {len(top)} rank-0 grasps; give one")
-        t = int(top[0])
-        o0, n = int(sc["object_offset"][r]), int(sc["object_count"][r])
-        ident = (sc["split"][r].decode(), sc["kind"][r].decode(), int(sc["scene_index"][r]))
-        seed = seed_for(int(attrs["master_seed"]), "score", *ident)
-        jobs.append((str(catalogue.root), [names[i] for i in so["object_id"][o0:o0 + n]],
-                     so["pose"][o0:o0 + n].tolist(),
-                     (g["position"][t].astype(np.float64).tolist(),
-                      g["quaternion"][t].astype(np.float64).tolist(), float(g["width"][t])),
-                     int(sc["target_class"][r]), cfg.robust_k, cfg.position_error,
-                     cfg.rotation_error_deg, seed))
+    from grasp_bench.data.physics_inputs import physics_inputs
+
+    inputs = physics_inputs(catalogue, arrays["objects"])  # checked before any trial
+    jobs = _trial_jobs(arrays, attrs, rows, g, catalogue, cfg, where)
     results = runner.map(scene_job, jobs, "scenes") if cfg.physics else []
     task = str(pattrs["task"])
     per = []
@@ -105,7 +93,7 @@ def score_scenes(dataset: str | Path, predictions: str | Path, catalogue: Catalo
                            "dataset_version": attrs["dataset_version"],
                            "dataset_content_hash": attrs["content_hash"], "split": split,
                            "model": pattrs["model"], "task": task, "scenes": len(rows),
-                           "physics": cfg.physics, "robust_k": cfg.robust_k}
+                           "physics": cfg.physics, "robust_k": cfg.robust_k, **inputs}
     for kind in ("pile", "packed", "all"):
         rows_k = [p for p in per if kind == "all" or p["kind"] == kind]
         if not rows_k:
@@ -124,6 +112,7 @@ def score_scenes(dataset: str | Path, predictions: str | Path, catalogue: Catalo
     from grasp_bench.files import file_sha256
 
     out.update({"clouds": len(rows), "predictions_sha256": file_sha256(predictions),
+                "checkpoint_sha256": pattrs.get("checkpoint_sha256"),
                 "classification": None, "fitness_accuracy": None,
                 "physics_success": out.get("all", {}).get("success"),
                 "robust_success": out.get("all", {}).get("robust"),
@@ -132,6 +121,30 @@ def score_scenes(dataset: str | Path, predictions: str | Path, catalogue: Catalo
                 "knocked": out.get("all", {}).get("knocked")})
     out["per_cloud"] = per
     return out
+
+
+def _trial_jobs(arrays: dict[str, Any], attrs: dict[str, Any], rows: np.ndarray,
+                g: dict[str, np.ndarray], catalogue: Catalogue, cfg: ScoreConfig,
+                where: str) -> list[tuple[Any, ...]]:
+    """One trial job a scene of ``rows``: its objects as they lay and its rank-0 grasp."""
+    sc, so = arrays["scenes"], arrays["scene_objects"]
+    names = arrays["objects"]["name"].astype(str)
+    jobs = []
+    for r in rows:
+        top = np.flatnonzero((g["scene_index"] == r) & (g["rank"] == 0))
+        if len(top) != 1:
+            raise SplitError(f"{where}: scene {r} has {len(top)} rank-0 grasps; give one")
+        t = int(top[0])
+        o0, n = int(sc["object_offset"][r]), int(sc["object_count"][r])
+        ident = (sc["split"][r].decode(), sc["kind"][r].decode(), int(sc["scene_index"][r]))
+        seed = seed_for(int(attrs["master_seed"]), "score", *ident)
+        jobs.append((str(catalogue.root), [names[i] for i in so["object_id"][o0:o0 + n]],
+                     so["pose"][o0:o0 + n].tolist(),
+                     (g["position"][t].astype(np.float64).tolist(),
+                      g["quaternion"][t].astype(np.float64).tolist(), float(g["width"][t])),
+                     int(sc["target_class"][r]), cfg.robust_k, cfg.position_error,
+                     cfg.rotation_error_deg, seed))
+    return jobs
 
 
 def _check_values(where: str, g: dict[str, np.ndarray], max_width: float) -> None:

@@ -20,7 +20,6 @@ import numpy as np
 
 from grasp_bench.config import require
 from grasp_bench.data.jobs import catalogue_at
-from grasp_bench.errors import GraspBenchError
 from grasp_bench.seeds import seed_for
 
 if TYPE_CHECKING:
@@ -97,27 +96,24 @@ def cloud_job(args: tuple[str, str, list[list[float]], str, np.random.SeedSequen
 
 
 def execute(ev: ScoredDataset, ranked: dict[int, list[Any]], cfg: ScoreConfig,
-            catalogue: Catalogue | None, runner: Runner | None) -> dict[int, dict[str, Any]]:
-    """Physics results of every cloud of ``ranked`` (row -> grasps of rank 0..k-1)."""
+            catalogue: Catalogue | None, runner: Runner | None
+            ) -> tuple[dict[int, dict[str, Any]], dict[str, str]]:
+    """Physics results of every cloud of ``ranked`` (row -> grasps of rank 0..k-1), and
+    what the trials read of the catalogue (data/physics_inputs: checked first)."""
     from dataclasses import asdict
 
     from grasp_bench.data.carried import catalogue_of
+    from grasp_bench.data.physics_inputs import physics_inputs
     from grasp_bench.data.runner import Runner
 
     cat = catalogue or catalogue_of(ev.attrs, dataset=ev.dataset_path)
     o = ev.arrays["objects"]
+    inputs = physics_inputs(cat, o)
     clouds = ev.arrays["clouds"]
     master = int(ev.attrs["master_seed"])
     jobs = []
-    checked: set[int] = set()
     for r, grasps in ranked.items():
-        k = int(clouds["object_id"][r])
-        name = o["name"][k].decode()
-        if k not in checked:
-            if cat.entry(name).sha256 != o["mesh_sha256"][k].decode():
-                raise GraspBenchError(f"{name}: the catalogue's mesh differs from the one the "
-                                      "dataset was made with; pass --catalogue with that one")
-            checked.add(k)
+        name = o["name"][int(clouds["object_id"][r])].decode()
         seed = seed_for(master, name, int(clouds["capture_index"][r]), "score")
         payload = [None if g is None else [g[0].tolist(), g[1].tolist(), g[2]] for g in grasps]
         jobs.append((str(cat.root), name, clouds["object_pose"][r].tolist(), json.dumps(payload),
@@ -126,7 +122,7 @@ def execute(ev: ScoredDataset, ranked: dict[int, list[Any]], cfg: ScoreConfig,
     own = runner is None
     runner = runner or Runner()
     try:
-        return dict(runner.map(cloud_job, jobs, "physics trials"))
+        return dict(runner.map(cloud_job, jobs, "physics trials")), inputs
     finally:
         if own:
             runner.close()
