@@ -1,7 +1,8 @@
 """Usage: capture_rates.py [SEEDS] [CONFIG]. Over the whole catalogue and novel set, SEEDS
 captures each with capture preset CONFIG: how many give a 1024-point
 cloud, how many are topped up (Poisson fill) or discarded, per class (target: >= 97% usable);
-and how many kept points lie more than 10 mm from the true surface (target: < 1%)."""
+and how many kept points lie more than 10 mm from the true surface (target: < 1%).
+``--smoke``: one seed (unless SEEDS is given) of the first object of each set, in seconds."""
 
 from __future__ import annotations
 
@@ -21,13 +22,16 @@ from grasp_bench.sensing.capture import capture, capture_seed, load_capture_conf
 from grasp_bench.sensing.scene import posed_mesh
 
 
-def main(seeds: int = 3, config: str = "default") -> None:
+def main(seeds: int = 3, config: str = "default", smoke: bool = False) -> None:
     cat = Catalogue.load()
     cfg = load_capture_config(config)
     rows: dict[str, list[tuple[str, bool, bool]]] = collections.defaultdict(list)
     far = kept = 0
     failures = []
-    for e in cat:
+    entries = list(cat)
+    if smoke:  # the first object of each set
+        entries = [next(e for e in entries if e.set == s) for s in ("catalogue", "novel")]
+    for e in entries:
         group = e.class_name if e.set == "catalogue" else "novel"
         for s in range(seeds):
             c = capture(cat, e.name, cfg, capture_seed(2024, e.name, s))
@@ -64,5 +68,6 @@ def main(seeds: int = 3, config: str = "default") -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 3,
-         sys.argv[2] if len(sys.argv) > 2 else "default")
+    smoke = "--smoke" in sys.argv[1:]
+    a = [x for x in sys.argv[1:] if x != "--smoke"]
+    main(int(a[0]) if a else 1 if smoke else 3, a[1] if len(a) > 1 else "default", smoke)

@@ -1,6 +1,9 @@
 """Captures per second per core: render + noise + preprocessing (target >= 20), with the
 breakdown, and the physics settling time reported beside it (one process, one object at a
-time, the catalogue cycled through)."""
+time, the catalogue cycled through).
+
+Usage: capture_speed.py [N] [CONFIG] [--smoke]: N captures (default 60; ``--smoke``: 2) with
+capture preset CONFIG (default ``default``)."""
 
 from __future__ import annotations
 
@@ -13,9 +16,9 @@ from grasp_bench.objects.catalogue import Catalogue
 from grasp_bench.sensing.capture import capture, capture_seed, load_capture_config
 
 
-def main(n: int = 60) -> None:
+def main(n: int = 60, config: str = "default") -> None:
     cat = Catalogue.load()
-    cfg = load_capture_config(sys.argv[2] if len(sys.argv) > 2 else "default")
+    cfg = load_capture_config(config)
     names = [e.name for e in cat]
     capture(cat, names[0], cfg, 0)  # warm-up: imports, Open3D and pybullet start-up
     stages: dict[str, list[float]] = {"settle": [], "render": [], "noise": [], "preprocess": []}
@@ -38,4 +41,6 @@ def main(n: int = 60) -> None:
 
 
 if __name__ == "__main__":
-    main(int(sys.argv[1]) if len(sys.argv) > 1 else 60)
+    smoke = "--smoke" in sys.argv[1:]
+    a = [x for x in sys.argv[1:] if x != "--smoke"]
+    main(int(a[0]) if a else 2 if smoke else 60, a[1] if len(a) > 1 else "default")

@@ -1,4 +1,5 @@
-"""Wall time of `grasp-bench --help` (target: under 1 s), median of repeated cold starts."""
+"""Wall time of `grasp-bench --help` (target: under 1 s), median of repeated cold starts (20;
+``--smoke``: 2)."""
 
 from __future__ import annotations
 
@@ -27,4 +28,4 @@ def main(repeats: int = 20) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    main(2 if "--smoke" in sys.argv[1:] else 20)

@@ -1,7 +1,8 @@
 """Usage: clutter_generate.py [PRESET] [OUT_DIR] [WORKERS]. Generate a clutter dataset
 (default: the `clutter` benchmark preset into datasets/ on 2 workers) and print its stages'
 times (target for `clutter`: within 45 minutes on 2 cores). A finished file is regenerated
-from nothing: its .work folder is removed first. Last line: one JSON object."""
+from nothing: its .work folder is removed first. ``--smoke``: the `clutter-tiny` preset into a
+temporary folder on 1 worker (unless given), in seconds. Last line: one JSON object."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import json
 import os
 import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -32,7 +34,7 @@ def main(preset: str = "clutter", out_dir: str = "datasets", workers: int = 2) -
     wall = time.perf_counter() - t0
     scenes = sum(summary["scenes"].values())
     print(f"wrote {path}")
-    print(json.dumps({"cpu_count": os.cpu_count(), "workers": workers, "preset": preset,
+    print(json.dumps({"cores": os.cpu_count(), "workers": workers, "preset": preset,
                       "wall_s": round(wall, 1), "wall_min": round(wall / 60, 2),
                       "scenes": summary["scenes"], "discarded": len(summary["discarded"]),
                       "seconds_per_scene_per_worker": round(wall * workers / max(scenes, 1), 2),
@@ -52,6 +54,9 @@ def _hash(path: Path) -> str:
 
 
 if __name__ == "__main__":
-    a = sys.argv[1:]
-    main(a[0] if a else "clutter", a[1] if len(a) > 1 else "datasets",
-         int(a[2]) if len(a) > 2 else 2)
+    smoke = "--smoke" in sys.argv[1:]
+    a = [x for x in sys.argv[1:] if x != "--smoke"]
+    with tempfile.TemporaryDirectory() as tmp:
+        main(a[0] if a else "clutter-tiny" if smoke else "clutter",
+             a[1] if len(a) > 1 else tmp if smoke else "datasets",
+             int(a[2]) if len(a) > 2 else 1 if smoke else 2)

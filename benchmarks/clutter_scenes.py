@@ -3,7 +3,9 @@
 objects removed, how many points each object gets at 1024, 2048 and 4096 points a scene, the
 kept labels, and the best 3 kept grasps of each object executed in the whole scene and alone
 (held rates and their confusion). Writes the sheet of the first two scenes of each kind to
-SHEET (default docs/clutter_scenes.png). Last line: one JSON object."""
+SHEET (default docs/clutter_scenes.png). ``--smoke``: 1 scene of each kind (unless SCENES is
+given) of 2 objects, 32 grasps an object annealed for 20 steps, the sheet in a temporary folder
+(unless SHEET is given), in seconds. Last line: one JSON object."""
 
 from __future__ import annotations
 
@@ -11,7 +13,9 @@ import dataclasses
 import json
 import os
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
 
@@ -35,12 +39,14 @@ from grasp_bench.simulation.trial import grasp_trial
 COUNTS = (1024, 2048, 4096)
 
 
-def main(scenes: int = 10, config: str = "default", sheet: str = "docs/clutter_scenes.png"
-         ) -> None:
+def main(scenes: int = 10, config: str = "default", sheet: str = "docs/clutter_scenes.png",
+         objects: int = 5, smoke: bool = False) -> None:
     cat = Catalogue.load()
     names = sorted(e.name for e in cat.select(["catalogue"]))
     cfg = load_scene_capture_config(config)
     lcfg = load_label_config("default")
+    if smoke:
+        lcfg = dataclasses.replace(lcfg, n_grasps=32, iterations=20)
     t: dict[str, float] = {"settle": 0.0, "render": 0.0, "preprocess": 0.0, "label": 0.0,
                            "trials": 0.0}
     out: dict[str, dict[str, float]] = {}
@@ -54,7 +60,8 @@ def main(scenes: int = 10, config: str = "default", sheet: str = "docs/clutter_s
         aimed = tried = 0
         for s in range(scenes):
             ss = seed_for(2026, "clutter-benchmark", kind, s)
-            pick = [str(x) for x in np.random.default_rng(ss).choice(names, 5, replace=False)]
+            pick = [str(x) for x in np.random.default_rng(ss).choice(names, objects,
+                                                                      replace=False)]
             cap = capture_scene(cat, pick, kind, cfg, ss)
             for k in ("settle", "render", "preprocess"):
                 t[k] += cap.timings[k]
@@ -118,7 +125,7 @@ def main(scenes: int = 10, config: str = "default", sheet: str = "docs/clutter_s
     path = scene_sheet(panels, sheet)
     print("sheet:", path)
     total = 2 * scenes
-    print(json.dumps({"cpu_count": os.cpu_count(), "config": config,
+    print(json.dumps({"cores": os.cpu_count(), "config": config,
                       "seconds_per_scene": {k: round(v / total, 3) for k, v in t.items()},
                       **out}))
 
@@ -134,6 +141,9 @@ def _reprocess(cap, cfg):
 
 
 if __name__ == "__main__":
-    a = sys.argv[1:]
-    main(int(a[0]) if a else 10, a[1] if len(a) > 1 else "default",
-         a[2] if len(a) > 2 else "docs/clutter_scenes.png")
+    smoke = "--smoke" in sys.argv[1:]
+    a = [x for x in sys.argv[1:] if x != "--smoke"]
+    with tempfile.TemporaryDirectory() as tmp:
+        main(int(a[0]) if a else 1 if smoke else 10, a[1] if len(a) > 1 else "default",
+             a[2] if len(a) > 2 else str(Path(tmp) / "clutter_scenes.png") if smoke
+             else "docs/clutter_scenes.png", 2 if smoke else 5, smoke)

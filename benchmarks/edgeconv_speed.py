@@ -2,7 +2,8 @@
 EdgeConv 64-64-128-256) on this CPU, fast against reference EdgeConv in the same run:
 inference samples per second with test-time voting (1 + VOTES forward passes a sample, the
 thesis' 7 votes by default) and training-step samples per second (forward, loss, backward,
-Adam step); targets: inference at least 3x faster, training faster."""
+Adam step); targets: inference at least 3x faster, training faster. ``--smoke``: 128 points a
+cloud, a batch of 2 (unless BATCH is given) and no votes (unless VOTES is given), in seconds."""
 
 from __future__ import annotations
 
@@ -31,9 +32,9 @@ def _batch(b: int, n: int) -> dict[str, torch.Tensor]:
             "annealed": torch.rand(b, n, generator=g) < 0.12}
 
 
-def main(batch: int = 16, votes: int = 7) -> None:
+def main(batch: int = 16, votes: int = 7, points: int = 1024) -> None:
     torch.manual_seed(0)
-    cfg = NetConfig()
+    cfg = NetConfig(points=points)
     net = GraspNet(cfg)
     data = _batch(batch, cfg.points)
     res: dict[str, dict[str, float]] = {}
@@ -70,4 +71,7 @@ def main(batch: int = 16, votes: int = 7) -> None:
 
 
 if __name__ == "__main__":
-    main(*(int(a) for a in sys.argv[1:3]))
+    smoke = "--smoke" in sys.argv[1:]
+    a = [int(x) for x in sys.argv[1:] if x != "--smoke"]
+    batch, votes = (a + ([2, 0] if smoke else [16, 7])[len(a):])[:2]
+    main(batch, votes, points=128 if smoke else 1024)

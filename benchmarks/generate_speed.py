@@ -2,10 +2,13 @@
 PRESET` from scratch with each number of local workers (default: thesis with 2; target under
 15 minutes on 2 cores), the time of each stage (captures, labels, physics, assembly), and
 the speed-up over the first worker count given. With ``--keep DIR`` the dataset of the first
-worker count is kept in DIR (one run: it is the same file with any worker count)."""
+worker count is kept in DIR (one run: it is the same file with any worker count).
+``--smoke``: PRESET (default tiny) cut to one cloud a class, 4 grasps annealed for 3 steps and
+one execution of one candidate, on 1 worker (unless WORKERS are given), in seconds."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
@@ -17,10 +20,13 @@ from grasp_bench.data.runner import Runner
 from grasp_bench.objects.catalogue import Catalogue
 
 
-def main(preset: str = "thesis", workers: tuple[int, ...] = (2,), keep: str | None = None
-         ) -> None:
+def main(preset: str = "thesis", workers: tuple[int, ...] = (2,), keep: str | None = None,
+         smoke: bool = False) -> None:
     cat = Catalogue.load()
     cfg = load_generate_config(preset)
+    if smoke:
+        cfg = dataclasses.replace(cfg, per_class=1, n_grasps=4, iterations=3, robust_k=1,
+                                  verify_candidates=1)
     runs = {}
     for w in workers:
         with tempfile.TemporaryDirectory() as tmp:
@@ -45,10 +51,12 @@ def main(preset: str = "thesis", workers: tuple[int, ...] = (2,), keep: str | No
 
 
 if __name__ == "__main__":
-    args = sys.argv[1:]
+    smoke = "--smoke" in sys.argv[1:]
+    args = [a for a in sys.argv[1:] if a != "--smoke"]
     keep_dir = None
     if "--keep" in args:
         k = args.index("--keep")
         keep_dir = args[k + 1]
         del args[k:k + 2]
-    main(args[0] if args else "thesis", tuple(int(a) for a in args[1:]) or (2,), keep_dir)
+    main(args[0] if args else "tiny" if smoke else "thesis",
+         tuple(int(a) for a in args[1:]) or ((1,) if smoke else (2,)), keep_dir, smoke)

@@ -8,7 +8,8 @@ issue: at least 80 % held under 1 mm / 1 degree for cutlery and hardware. Over a
 grasps, how well the stored fitness ranks robustness: the ROC AUC of fitness for a grasp
 held in all 5 executions (``fitness_auc_held_all``; 0.5 is no ranking), per class too.
 
-One process. Prints one JSON object on its last line.
+One process; ``--smoke``: one grasp of each class (unless PER_CLASS is given), in seconds.
+Prints one JSON object on its last line.
 """
 
 from __future__ import annotations
@@ -89,4 +90,5 @@ if __name__ == "__main__":
         mm, deg = sys.argv[sys.argv.index("--error") + 1].split(",")
         err = (float(mm), float(deg))
         args = [a for a in args if a != sys.argv[sys.argv.index("--error") + 1]]
-    main(args[0], *(int(a) for a in args[1:2]), error=err)
+    per_class = int(args[1]) if len(args) > 1 else 1 if "--smoke" in sys.argv else 60
+    main(args[0], per_class, error=err)

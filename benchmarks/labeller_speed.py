@@ -1,7 +1,9 @@
 """Usage: labeller_speed.py [CLOUDS] [TRIALS]. Annealed grasps per second per core at the
 default settings (target >= 200), with the breakdown: time in the fitness, in collision
 checks and the rest; and physics grasp trials per second, measured apart (TRIALS per cloud).
-One process, the catalogue cycled through; captures are made first and not timed."""
+One process, the catalogue cycled through; captures are made first and not timed. ``--smoke``:
+3 clouds (the first two have no kept grasp) and 1 trial a cloud, unless CLOUDS and TRIALS are
+given, in seconds."""
 
 from __future__ import annotations
 
@@ -69,4 +71,7 @@ def main(clouds: int = 12, trials: int = 4) -> None:
 
 
 if __name__ == "__main__":
-    main(*(int(a) for a in sys.argv[1:3]))
+    smoke = "--smoke" in sys.argv[1:]
+    a = [int(x) for x in sys.argv[1:] if x != "--smoke"]
+    clouds, trials = (a + ([3, 1] if smoke else [12, 4])[len(a):])[:2]
+    main(clouds, trials)

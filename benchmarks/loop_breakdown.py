@@ -3,13 +3,17 @@ its rounds (`grasp-bench declutter --out`): for each result, the attempts, how m
 object of the round's target class (target task; the object a grasp is aimed at is the one
 whose surface is nearest its centre, simulation/scene_trial.py), grasp success when aimed at a
 target and when not, success by the aimed object's class, the infeasible attempts and how the
-rounds ended. Last line: one JSON object."""
+rounds ended. ``--smoke`` with no RESULT: the results of one round of the rule (`heuristic`)
+on a pile of 2 objects for each task, played here first, in seconds. Last line: one JSON
+object."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import sys
+import tempfile
 from collections import Counter
 from pathlib import Path
 
@@ -54,6 +58,22 @@ def breakdown(result: dict) -> dict:
     return out
 
 
+def smoke_results(folder: Path) -> list[str]:
+    """One round of the rule on a pile of 2 objects, for each task, played into ``folder``:
+    the results' paths."""
+    from grasp_bench.loop.protocol import load_loop_config
+    from grasp_bench.loop.runner import run_loop
+
+    paths = []
+    for task in ("declutter", "target"):
+        cfg = dataclasses.replace(load_loop_config("default"), task=task, rounds=1, objects=2,
+                                  seeds=(0,))
+        out = folder / f"heuristic-{task}-pile.json"
+        run_loop("heuristic", {}, cfg, out)
+        paths.append(str(out))
+    return paths
+
+
 def main(paths: list[str]) -> None:
     if not paths:
         raise SystemExit(__doc__.splitlines()[0])
@@ -68,4 +88,7 @@ def main(paths: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    given = [a for a in sys.argv[1:] if a != "--smoke"]
+    with tempfile.TemporaryDirectory() as tmp:
+        smoke = "--smoke" in sys.argv[1:] and not given
+        main(smoke_results(Path(tmp)) if smoke else given)

@@ -9,7 +9,9 @@ through the command line as a user runs it:
    then the same command again: it resumes from the rounds stored in OUT.work/ and must
    write the same bytes.
 
-Last line: one JSON object."""
+``--smoke``: 1 round of 2 objects on 1 worker (unless ROUNDS and WORKERS are given) through the
+same three runs, in about 15 s (each run starts the command line afresh). Last line: one JSON
+object."""
 
 from __future__ import annotations
 
@@ -45,10 +47,10 @@ def _sha(path: Path) -> str:
 
 
 def main(policy: str = "heuristic", rounds: int = 100, workers: int = 2,
-         kill_after: float | None = None) -> None:
+         kill_after: float | None = None, objects: int = 5) -> None:
     exe = Path(sys.executable).with_name("grasp-bench")
     args = [str(exe), "declutter", policy, "--scenes", "pile", "--rounds", str(rounds),
-            "--seeds", "0", "--workers", str(workers)]
+            "--objects", str(objects), "--seeds", "0", "--workers", str(workers)]
     with tempfile.TemporaryDirectory() as tmp:
         a, b, c = (Path(tmp) / n for n in ("first.json", "second.json", "resumed.json"))
         wall = _run(args, a)
@@ -65,8 +67,8 @@ def main(policy: str = "heuristic", rounds: int = 100, workers: int = 2,
               f"{100 * result['grasp_success']['rate']:.1f} %, declutter rate "
               f"{100 * result['declutter_rate']['rate']:.1f} %")
         print(json.dumps({
-            "cpu_count": os.cpu_count(), "workers": workers, "policy": policy,
-            "rounds": rounds, "objects": 5, "wall_s": round(wall, 1),
+            "cores": os.cpu_count(), "workers": workers, "policy": policy,
+            "rounds": rounds, "objects": objects, "wall_s": round(wall, 1),
             "wall_min": round(wall / 60, 2), "second_run_s": round(wall2, 1),
             "seconds_per_round_per_worker": round(wall * workers / rounds, 2),
             "identical_rerun": _sha(a) == _sha(b),
@@ -78,6 +80,8 @@ def main(policy: str = "heuristic", rounds: int = 100, workers: int = 2,
 
 
 if __name__ == "__main__":
-    a = sys.argv[1:]
-    main(a[0] if a else "heuristic", int(a[1]) if len(a) > 1 else 100,
-         int(a[2]) if len(a) > 2 else 2, float(a[3]) if len(a) > 3 else None)
+    smoke = "--smoke" in sys.argv[1:]
+    a = [x for x in sys.argv[1:] if x != "--smoke"]
+    main(a[0] if a else "heuristic", int(a[1]) if len(a) > 1 else 1 if smoke else 100,
+         int(a[2]) if len(a) > 2 else 1 if smoke else 2, float(a[3]) if len(a) > 3 else None,
+         2 if smoke else 5)

@@ -8,6 +8,9 @@ of each class are captured and labelled here (seeded) and GRASPS grasps are take
 labels the same way. ``--reference`` also runs physics.REFERENCE_TRIAL (the slow trial the
 default one was measured against) on the same sample and reports both success rates.
 
+``--smoke``: 8 grasps (one a class, unless GRASPS is given), from the first object of each
+class without DATASET, in seconds.
+
 One process. The rate is trials per second of process CPU time (the machine may be shared;
 wall time is reported too). Loading each object's mesh and collision scene (cached per
 process) happens before the timed loop and is reported apart. Prints one JSON object on its
@@ -48,8 +51,9 @@ def dataset_sample(path: str, catalogue: Catalogue, n: int) -> list[Grasp]:
             for i in sample_grasps(arrays, catalogue, n)]
 
 
-def captured_sample(catalogue: Catalogue, n: int, seed: int = 12) -> list[Grasp]:
-    """Capture and label two objects of each class; draw n grasps from their labels."""
+def captured_sample(catalogue: Catalogue, n: int, seed: int = 12, objects: int = 2
+                    ) -> list[Grasp]:
+    """Capture and label ``objects`` objects of each class; draw n grasps from their labels."""
     from grasp_bench.labelling.annealing import label_cloud, load_label_config
     from grasp_bench.sensing.capture import capture, capture_seed, load_capture_config
     from grasp_bench.sensing.scene import posed_mesh
@@ -60,7 +64,7 @@ def captured_sample(catalogue: Catalogue, n: int, seed: int = 12) -> list[Grasp]
     per = n // len(CLASSES)
     for cls in CLASSES:
         pool: list[Grasp] = []
-        for e in [e for e in catalogue if e.class_name == cls][:2]:
+        for e in [e for e in catalogue if e.class_name == cls][:objects]:
             c = capture(catalogue, e.name, cap_cfg, capture_seed(seed, e.name, 0))
             p = c.processed
             if p.points is None:
@@ -97,9 +101,11 @@ def run(catalogue: Catalogue, sample: list[Grasp], cfg: GraspTrialConfig) -> dic
             "held": [int(h) for h in held]}
 
 
-def main(dataset: str | None = None, n: int = 200, reference: bool = False) -> None:
+def main(dataset: str | None = None, n: int = 200, reference: bool = False,
+         smoke: bool = False) -> None:
     cat = Catalogue.load()
-    sample = dataset_sample(dataset, cat, n) if dataset else captured_sample(cat, n)
+    sample = (dataset_sample(dataset, cat, n) if dataset
+              else captured_sample(cat, n, objects=1 if smoke else 2))
     from grasp_bench.simulation.feasibility import clear_object_models, object_model
 
     clear_object_models()  # time the per-process cache a long run fills once
@@ -135,5 +141,8 @@ def main(dataset: str | None = None, n: int = 200, reference: bool = False) -> N
 
 if __name__ == "__main__":
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
+    smoke = "--smoke" in sys.argv
+    sizes = [int(a) for a in args if a.isdigit()]
     main(args[0] if args and not args[0].isdigit() else None,
-         *(int(a) for a in args if a.isdigit()), reference="--reference" in sys.argv)
+         sizes[0] if sizes else 8 if smoke else 200, reference="--reference" in sys.argv,
+         smoke=smoke)

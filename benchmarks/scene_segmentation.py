@@ -5,8 +5,8 @@ object points, table against object, and for each scene's target class the share
 points the network calls the target (recall) and of the points it calls the target, the
 share that are (precision; against the target's share of the points), and the precision of
 the 32 points it finds likeliest to be of the target (scenes.py's candidates where it calls
-no point the target): what the target task's candidates rest on. Last line: one JSON
-object."""
+no point the target): what the target task's candidates rest on. ``--smoke``: the first
+test scene (unless SCENES is given), in seconds. Last line: one JSON object."""
 
 from __future__ import annotations
 
@@ -72,6 +72,8 @@ def main(checkpoint: str, dataset: str, scenes: int = 200) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 3:
+    smoke = "--smoke" in sys.argv[1:]
+    a = [x for x in sys.argv[1:] if x != "--smoke"]
+    if len(a) < 2:
         raise SystemExit(__doc__.splitlines()[0])
-    main(sys.argv[1], sys.argv[2], int(sys.argv[3]) if len(sys.argv) > 3 else 200)
+    main(a[0], a[1], int(a[2]) if len(a) > 2 else 1 if smoke else 200)

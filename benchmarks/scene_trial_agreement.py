@@ -5,7 +5,8 @@ judged on the object it was annealed on), agree. Samples N grasps (default 240) 
 test scenes, half kept labels and half not (collision-free), and runs both on each; prints
 the confusion matrix, the agreement by layout, how many of the sampled kept labels held in
 the scene trial, and each disagreement; ``--part K/M`` runs the
-K-th of M interleaved parts of the same sample (one process a core). Last line: JSON."""
+K-th of M interleaved parts of the same sample (one process a core). ``--smoke``: 2 grasps
+(unless N is given), in seconds. Last line: JSON."""
 
 from __future__ import annotations
 
@@ -34,10 +35,13 @@ from grasp_bench.simulation.scene_trial import SceneModel, scene_trial
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("dataset")
-    ap.add_argument("n", nargs="?", type=int, default=240)
+    ap.add_argument("n", nargs="?", type=int, default=None)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--part", default="1/1")
+    ap.add_argument("--smoke", action="store_true", help="2 grasps, unless N is given")
     a = ap.parse_args()
+    if a.n is None:
+        a.n = 2 if a.smoke else 240
     k, m = (int(x) for x in a.part.split("/"))
     arrays, attrs = read_scenes(a.dataset, verify=True)
     cat = catalogue_of(attrs, None, Path(a.dataset))
@@ -83,7 +87,7 @@ def main() -> None:
     for d in worse:
         print("disagree:", d)
     agree = int(np.trace(confusion))
-    print(json.dumps({"cpu_count": os.cpu_count(), "dataset": attrs["dataset_name"],
+    print(json.dumps({"cores": os.cpu_count(), "dataset": attrs["dataset_name"],
                       "grasps": int(confusion.sum()),
                       "agreement": round(agree / confusion.sum(), 4),
                       "confusion_scene_by_independent": confusion.tolist(),

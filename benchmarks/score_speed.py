@@ -4,7 +4,9 @@ with and without physics, and physics trials per second per core (one process).
 Grasps that no arm could execute (under the table, starting inside the object) fail without
 being simulated; the trial rate counts only the simulated ones. ``oracle`` scores the
 dataset's own labels. Trials counted: every execution (robust_k of each top grasp, one of
-each further ranked grasp), infeasible ones included (they end before any simulation)."""
+each further ranked grasp), infeasible ones included (they end before any simulation).
+``--smoke``: 2 executions of each top grasp and 2 ranks (the scorer's defaults: 5 and 5), for
+a small dataset's split in seconds."""
 
 from __future__ import annotations
 
@@ -15,11 +17,11 @@ import time
 from pathlib import Path
 
 from grasp_bench.objects.catalogue import Catalogue
-from grasp_bench.scoring.evaluate import Evaluator
+from grasp_bench.scoring.evaluate import Evaluator, ScoreConfig
 from grasp_bench.scoring.references import oracle_predictions
 
 
-def main(dataset: str, predictions: str, split: str = "test") -> None:
+def main(dataset: str, predictions: str, split: str = "test", smoke: bool = False) -> None:
     cat = Catalogue.load()
     ev = Evaluator(dataset, split)
     if predictions == "oracle":
@@ -31,7 +33,8 @@ def main(dataset: str, predictions: str, split: str = "test") -> None:
     ev.score(predictions, physics=False)
     without = time.perf_counter() - t0
     t0 = time.perf_counter()
-    r = ev.score(predictions, physics=True, catalogue=cat)
+    cfg = ScoreConfig(robust_k=2, precision_k=2) if smoke else None
+    r = ev.score(predictions, physics=True, catalogue=cat, cfg=cfg)
     with_physics = time.perf_counter() - t0
     ex = r["execution"]
     # Each cloud: robust_k executions of its top grasp, one of each further rank it gives.
@@ -50,4 +53,7 @@ def main(dataset: str, predictions: str, split: str = "test") -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:4])
+    a = [x for x in sys.argv[1:] if x != "--smoke"]
+    if len(a) < 2:
+        raise SystemExit(__doc__.splitlines()[0])
+    main(a[0], a[1], a[2] if len(a) > 2 else "test", smoke="--smoke" in sys.argv[1:])

@@ -13,6 +13,9 @@ outcomes match ("either" when both do), and ``rescored_mismatch`` counts the mov
 whose grasp under that selection, executed again, does not give the scored outcome (0 when the
 file is this checkpoint's prediction). Prints the moved clouds per class and the paired
 difference over the split (McNemar's exact test on the clouds only one held).
+
+``--smoke`` changes nothing but is accepted as every benchmark's is: the inputs set the size
+(a checkpoint trained for an epoch on the tiny preset and its score run in seconds).
 """
 
 from __future__ import annotations
@@ -110,4 +113,4 @@ def main(checkpoint: str, preset: str, dataset: str, score_json: str, drop_mm: s
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:7])
+    main(*[a for a in sys.argv[1:] if a != "--smoke"][:6])

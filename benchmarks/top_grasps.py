@@ -10,7 +10,8 @@ the predicted fitness at the chosen grasp (the selection's score) and the angle 
 closing direction and the cloud's narrow side on the table (its xy minor principal axis; 0:
 the fingers close across the narrow side, 90: along the long one), and the grasp centre's
 height over the table beside the cloud's highest point (mm, medians). Last line: one JSON
-object with every figure and the machine's core count.
+object with every figure and the machine's core count. ``--smoke`` changes nothing but is
+accepted as every benchmark's is: the inputs set the size (a tiny dataset's run in seconds).
 """
 
 from __future__ import annotations
@@ -90,4 +91,4 @@ def main(argv: list[str]) -> None:
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    main([a for a in sys.argv[1:] if a != "--smoke"])

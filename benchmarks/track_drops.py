@@ -2,13 +2,15 @@
 model measured on the thesis test split and on a track (novel objects, the Kinect sensor, real
 scans), its physics success on the track minus on the thesis test, with the track's 95 %
 interval, beside the rule's (docs/stages/tracks.md). Reads the leaderboard entries (default
-leaderboard/entries), draws OUT (default docs/track_drops.png). Last line: one JSON object."""
+leaderboard/entries), draws OUT (default docs/track_drops.png; ``--smoke``: in a temporary
+folder, unless OUT is given). Last line: one JSON object."""
 
 from __future__ import annotations
 
 import json
 import os
 import sys
+import tempfile
 from pathlib import Path
 
 import grasp_bench  # noqa: F401  (first: it pins numpy's CPU-dependent code)
@@ -96,9 +98,12 @@ def draw(table: dict[str, dict[str, dict[str, float]]], out: Path) -> Path:
     return save_figure(fig, out)
 
 
-def main() -> None:
-    entries = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("leaderboard/entries")
-    out = Path(sys.argv[2]) if len(sys.argv) > 2 else Path("docs/track_drops.png")
+def main(folder: str) -> None:
+    a = [x for x in sys.argv[1:] if x != "--smoke"]
+    entries = Path(a[0]) if a else Path("leaderboard/entries")
+    out = Path(a[1]) if len(a) > 1 else (Path(folder) / "track_drops.png"
+                                         if "--smoke" in sys.argv[1:] else
+                                         Path("docs/track_drops.png"))
     table = drops(entries)
     if table:
         draw(table, out)
@@ -107,4 +112,5 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    with tempfile.TemporaryDirectory() as tmp:
+        main(tmp)

@@ -16,7 +16,8 @@ object with ``success`` (and ``lift``, ``infeasible``) attributes, or a (success
 pair. ``--disagreements`` writes every disagreement, with all diagnostics, to a JSON file
 (to sort them by cause). ``--settings`` overrides fields of the independent trial's
 TrialSettings, e.g. '{"self_locking": false}', to measure how much a modelling choice
-matters.
+matters. ``--smoke``: the first 2 grasps (by row: the first class's, one at or above the
+threshold and one in [0.1, threshold)) of a sample of N (default 16), in seconds.
 """
 
 from __future__ import annotations
@@ -130,12 +131,16 @@ def sample(arrays: dict[str, dict[str, np.ndarray]], attrs: dict[str, Any], name
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("dataset")
-    ap.add_argument("n", nargs="?", type=int, default=208)
+    ap.add_argument("n", nargs="?", type=int, default=None)
     ap.add_argument("--trial", default="grasp_bench.simulation.trial:grasp_trial")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--disagreements", type=Path, default=None)
     ap.add_argument("--settings", default="{}", help="TrialSettings overrides as JSON")
+    ap.add_argument("--smoke", action="store_true",
+                    help="the first 2 grasps of a sample of N (default 16)")
     args = ap.parse_args()
+    if args.n is None:
+        args.n = 16 if args.smoke else 208
     settings = TrialSettings(**json.loads(args.settings))
 
     trial = load_trial(args.trial)
@@ -144,6 +149,8 @@ def main() -> None:
     arrays, attrs = read(args.dataset)
     classes = json.loads(attrs["classes_json"])
     rows = sample(arrays, attrs, names, args.n, np.random.default_rng(args.seed))
+    if args.smoke:
+        rows = rows[:2]
     g, cl, ob = arrays["grasps"], arrays["clouds"], arrays["objects"]
     cfg = GripperConfig()
     counts: Counter[str] = Counter()

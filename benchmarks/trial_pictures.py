@@ -2,8 +2,9 @@
 of one grasp that holds and one that drops, drawn from grasp_trial's trace (the gripper's
 boxes and the object at the end of the close and at the end of the trial, and the path of
 the object's centre of mass). Built from the catalogue alone (no dataset); run without the
-early stop, so that a dropped object is drawn where it lands. Prints one JSON object on its
-last line."""
+early stop, so that a dropped object is drawn where it lands. ``--smoke``: the pictures in a
+temporary folder (unless OUT_DIR is given), in seconds. Prints one JSON object on its last
+line."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import dataclasses
 import json
 import os
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -138,4 +140,6 @@ def main(out_dir: str = "docs") -> None:
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:2])
+    a = [x for x in sys.argv[1:] if x != "--smoke"]
+    with tempfile.TemporaryDirectory() as tmp:
+        main(a[0] if a else tmp if "--smoke" in sys.argv[1:] else "docs")

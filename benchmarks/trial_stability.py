@@ -9,7 +9,8 @@ reported: 1e-8 m apart), and two poses moved 0.1 mm along a random direction and
 0.1 degree about a random axis. A grasp is stable when all four outcomes agree.
 
 One process; ``--reference`` runs physics.REFERENCE_TRIAL (slow) instead of the default
-trial. Prints one JSON object on its last line.
+trial; ``--smoke``: 8 grasps, one of each class (unless GRASPS is given), in seconds. Prints
+one JSON object on its last line.
 """
 
 from __future__ import annotations
@@ -126,4 +127,5 @@ def main(dataset: str, n: int = 200, reference: bool = False) -> None:
 
 if __name__ == "__main__":
     args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    main(args[0], *(int(a) for a in args[1:2]), reference="--reference" in sys.argv)
+    n = int(args[1]) if len(args) > 1 else 8 if "--smoke" in sys.argv else 200
+    main(args[0], n, reference="--reference" in sys.argv)

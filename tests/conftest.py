@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import os
+from pathlib import Path
 
 import grasp_bench  # noqa: F401  (first: it pins numpy's loops before numpy is imported)
 
@@ -33,13 +35,46 @@ def mug_solid():
     return cup + (outer - hole)
 
 
+def once_a_run(tmp_path_factory: pytest.TempPathFactory, name: str, make):
+    """``make(folder)`` run once a test run, its JSON-able result shared: by the session
+    scope alone, and under pytest-xdist by a file lock over the workers' common temporary
+    folder (https://pytest-xdist.readthedocs.io/en/stable/how-to.html)."""
+    if not os.environ.get("PYTEST_XDIST_WORKER"):
+        return make(tmp_path_factory.mktemp(name))
+    from filelock import FileLock
+
+    root = tmp_path_factory.getbasetemp().parent / name
+    with FileLock(str(root) + ".lock"):
+        done = root / "result.json"
+        if done.is_file():
+            return json.loads(done.read_text())
+        root.mkdir(exist_ok=True)
+        result = make(root)
+        done.write_text(json.dumps(result, default=str))
+        return json.loads(done.read_text())
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Under pytest-xdist (``--dist loadgroup``), the tests of the trained baselines run on one
+    worker, so the other runs the rest while those train, rather than wait for the lock."""
+    for item in items:
+        if "trained" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.xdist_group("trained"))
+
+
+def _dataset(made) -> tuple[Path, dict]:
+    path, summary = made
+    return Path(path), summary
+
+
 @pytest.fixture(scope="session")
 def tiny_dataset(catalogue, tmp_path_factory):
     """The `tiny` preset generated once: (path, summary)."""
     from grasp_bench.data.generate import generate
     from grasp_bench.data.recipe import load_generate_config
 
-    return generate(catalogue, load_generate_config("tiny"), tmp_path_factory.mktemp("tiny"))
+    return _dataset(once_a_run(tmp_path_factory, "tiny", lambda out: generate(
+        catalogue, load_generate_config("tiny"), out)))
 
 
 @pytest.fixture(scope="session")
@@ -48,8 +83,8 @@ def clutter_tiny_dataset(catalogue, tmp_path_factory):
     from grasp_bench.data.scene_recipe import load_scene_generate_config
     from grasp_bench.data.scenes import generate_scenes
 
-    return generate_scenes(catalogue, load_scene_generate_config("clutter-tiny"),
-                           tmp_path_factory.mktemp("clutter-tiny"))
+    return _dataset(once_a_run(tmp_path_factory, "clutter-tiny", lambda out: generate_scenes(
+        catalogue, load_scene_generate_config("clutter-tiny"), out)))
 
 
 @pytest.fixture(scope="session")
@@ -58,7 +93,7 @@ def trained(tiny_dataset, tmp_path_factory):
     model's run record (checkpoint, predictions, accuracies)."""
     from baselines.graspcaps.train import run
 
-    out = tmp_path_factory.mktemp("runs")
     path, _ = tiny_dataset
-    return {m: run(m, "tiny", path, out, split="train")
-            for m in ("graspcaps", "ablated", "graspcaps-pointwise")}
+    return once_a_run(tmp_path_factory, "runs", lambda out: {
+        m: run(m, "tiny", path, out, split="train")
+        for m in ("graspcaps", "ablated", "graspcaps-pointwise")})

@@ -80,6 +80,7 @@ def test_training_keeps_the_best_network_the_validation_saw(tiny_dataset, preset
     assert {"torch", "numpy", "device", "cpu_count"} <= set(record["environment"])
 
 
+@pytest.mark.heavy
 def test_the_cli_records_threads_and_predicts_with_the_chosen_weight(tiny_dataset, preset,
                                                                      tmp_path):
     path = str(tiny_dataset[0])

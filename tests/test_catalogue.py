@@ -104,6 +104,7 @@ def test_object_seeds_depend_on_name_only():
     assert np.array_equal(a, b) and not np.array_equal(a, c)
 
 
+@pytest.mark.heavy
 def test_rebuilding_everything_reproduces_committed_sha256(tmp_path, catalogue):
     cfg = load_recipe(DEFAULT_CATALOGUE / "recipe.toml")
     built = build_catalogue(cfg, tmp_path / "rebuilt", workers=2)
@@ -128,6 +129,7 @@ def test_unknown_object_name_suggests(catalogue):
         catalogue.entry("mug_1")
 
 
+@pytest.mark.heavy
 def test_every_object_settles_when_dropped(catalogue):
     # Each object once, from a random orientation 2 cm above the table (about a minute).
     failures = []

@@ -75,6 +75,7 @@ def test_a_scene_file_holds_consistent_scenes(catalogue, clutter_tiny):
     assert np.all(gr["kept"][(gr["physics_robust"] >= 1) & gr["collision_free"]])
 
 
+@pytest.mark.heavy
 def test_kill_minus_nine_then_resume_gives_the_same_bytes(clutter_tiny, tmp_path):
     cmd = [sys.executable, "-m", "grasp_bench.cli", "generate", "--preset", "clutter-tiny",
            "--out-dir", str(tmp_path)]

@@ -39,6 +39,7 @@ def tiny(tiny_dataset):
     return tiny_dataset
 
 
+@pytest.mark.heavy
 def test_same_hash_twice_with_one_and_two_workers_and_on_dask(catalogue, tiny, tmp_path):
     from distributed import Client, LocalCluster
 
@@ -82,6 +83,7 @@ def test_kill_minus_nine_then_resume_gives_the_same_bytes(tiny, tmp_path):
 
 @pytest.mark.parametrize("stage", ["label", "verify"])  # tiny has no physics jobs: its
 # physics sample is made of verified rows, whose outcomes are not run again
+@pytest.mark.heavy
 def test_kill_minus_nine_in_a_later_stage_then_resume_gives_the_same_bytes(tiny, tmp_path,
                                                                          stage):
     """Killed once the stage's first job file is written (every earlier stage done), then
@@ -98,6 +100,7 @@ def test_kill_minus_nine_in_a_later_stage_then_resume_gives_the_same_bytes(tiny,
     assert _hash(output_path(tmp_path, TINY)) == _hash(tiny[0])
 
 
+@pytest.mark.heavy
 def test_a_damaged_or_swapped_job_file_is_redone_to_the_same_bytes(catalogue, tiny, tmp_path,
                                                                    caplog):
     """A truncated capture, a label copied over another cloud's, a verification with a
@@ -144,6 +147,7 @@ def test_a_second_generation_into_the_same_output_is_refused_while_the_first_run
         first.wait()
 
 
+@pytest.mark.heavy
 def test_generate_counts_the_clouds_whose_object_had_not_settled(catalogue, tmp_path):
     import dataclasses
 

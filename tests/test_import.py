@@ -346,6 +346,7 @@ def test_a_dataset_from_an_extended_catalogue_is_scored_and_verified_without_it(
     assert len(refused.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.heavy
 def test_import_with_two_workers_gives_the_same_catalogue(mixed_folder, tmp_path):
     one = import_meshes(mixed_folder, tmp_path / "one")
     two = import_meshes(mixed_folder, tmp_path / "two", workers=2)

@@ -241,6 +241,7 @@ def test_a_round_sheet_is_drawn(catalogue, tmp_path):
         assert img.size[1] > 300 * len(record.captures)
 
 
+@pytest.mark.heavy
 def test_a_run_is_the_same_bytes_on_any_workers_on_dask_and_after_an_interruption(tmp_path):
     from grasp_bench.loop.runner import run_loop, work_folder
 
@@ -398,6 +399,7 @@ def make(**options):
 '''
 
 
+@pytest.mark.heavy
 def test_a_policy_that_ran_torch_in_the_parent_plays_on_two_workers(tmp_path):
     """The command makes the policy once before the pool starts (to check its name and
     options): a network's loading runs torch's OpenMP threads there, and a forked worker

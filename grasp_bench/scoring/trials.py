@@ -108,7 +108,10 @@ def execute(ev: ScoredDataset, ranked: dict[int, list[Any]], cfg: ScoreConfig,
 
     cat = catalogue or catalogue_of(ev.attrs, dataset=ev.dataset_path)
     o = ev.arrays["objects"]
-    inputs = physics_inputs(cat, o)
+    # Checked once per dataset and catalogue: training validates every epoch (~0.3 s a check).
+    checked = ev.__dict__.setdefault("_physics_inputs", {})
+    key = str(cat.root)
+    inputs = checked[key] = checked.get(key) or physics_inputs(cat, o)
     clouds = ev.arrays["clouds"]
     master = int(ev.attrs["master_seed"])
     jobs = []
