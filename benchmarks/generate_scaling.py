@@ -10,12 +10,14 @@ mode (T1 / (workers x Tw)), and what a 64-core cluster would take for a dataset 
 largest preset: each stage's measured jobs, ten times over, scheduled longest first on 64
 workers, plus the parent's own work (wall time less the jobs' time, one worker) ten times.
 The plot (default docs/generate_scaling.png): time against clouds, and against workers with
-the efficiency. ``--smoke``: the tiny preset on one worker, no plot. Prints one JSON
+the efficiency. ``--smoke``: the tiny preset cut to one cloud a class (as generate_speed.py's
+smoke run cuts it) on one worker, no plot. Prints one JSON
 object on its last line.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import json
 import os
@@ -35,6 +37,9 @@ ROOT = Path(__file__).resolve().parents[1]
 #: The cluster the estimate is for, and how much larger its dataset is.
 CLUSTER_CORES = 64
 SCALE = 10
+#: What --smoke cuts a preset to: one cloud a class, 4 grasps annealed for 3 steps.
+SMOKE_CUT = {"per_class": 1, "n_grasps": 4, "iterations": 3, "robust_k": 1,
+             "verify_candidates": 1}
 
 
 class _Timed:
@@ -62,7 +67,7 @@ class TimingRunner(Runner):
         return [out for out, _, _ in timed]
 
 
-def _generate(preset: str, runner: Runner, out: str) -> dict[str, Any]:
+def _generate(preset: str, runner: Runner, out: str, cut: dict[str, Any]) -> dict[str, Any]:
     """Generate ``preset`` into ``out`` with ``runner``; its summary, content hash added."""
     from grasp_bench.data.h5io import read_attrs
 
@@ -77,7 +82,8 @@ def _generate(preset: str, runner: Runner, out: str) -> dict[str, Any]:
         from grasp_bench.data.generate import generate
         from grasp_bench.data.recipe import load_generate_config
 
-        path, s = generate(cat, load_generate_config(preset), out, runner=runner)
+        cfg = dataclasses.replace(load_generate_config(preset), **cut)
+        path, s = generate(cat, cfg, out, runner=runner)
     s["content_hash"] = read_attrs(path)["content_hash"]
     return s
 
@@ -93,12 +99,12 @@ def _runner(mode: str) -> tuple[TimingRunner, Any]:
     return TimingRunner(workers=int(mode)), None
 
 
-def run_mode(preset: str, mode: str) -> dict[str, Any]:
+def run_mode(preset: str, mode: str, cut: dict[str, Any]) -> dict[str, Any]:
     runner, cluster = _runner(mode)
     try:
         with tempfile.TemporaryDirectory() as tmp:
             t0, c0 = time.perf_counter(), time.process_time()
-            s = _generate(preset, runner, tmp)
+            s = _generate(preset, runner, tmp, cut)
             wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     finally:
         if cluster is not None:
@@ -167,10 +173,11 @@ def plot(runs: dict[str, dict[str, dict[str, Any]]], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def main(presets: list[str], modes: list[str], plot_path: Path | None) -> None:
+def main(presets: list[str], modes: list[str], plot_path: Path | None, smoke: bool = False
+         ) -> None:
     runs: dict[str, dict[str, dict[str, Any]]] = {}
     for preset in presets:
-        runs[preset] = {m: run_mode(preset, m) for m in modes}
+        runs[preset] = {m: run_mode(preset, m, SMOKE_CUT if smoke else {}) for m in modes}
         hashes = {r["content_hash"] for r in runs[preset].values()}
         if len(hashes) != 1:
             sys.exit(f"{preset}: the modes gave different datasets: {sorted(hashes)}")
@@ -206,4 +213,4 @@ if __name__ == "__main__":
         png = ROOT / "docs" / "generate_scaling.png"
     main(["tiny"] if smoke else (args[0].split(",") if args else ["tiny", "small", "thesis"]),
          ["1"] if smoke else (args[1].split(",") if len(args) > 1 else ["1", "2", "dask2"]),
-         None if smoke else png)
+         None if smoke else png, smoke)

@@ -15,6 +15,13 @@ import pytest
 os.environ.setdefault("GRASP_BENCH_NO_PROGRESS", "1")
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """Under pytest-xdist, one OpenMP thread a worker (torch reads it when it loads, after
+    this): two workers on two cores, rather than four threads contending."""
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+
 @pytest.fixture(scope="session")
 def catalogue():
     from grasp_bench.objects.catalogue import Catalogue
@@ -55,11 +62,11 @@ def once_a_run(tmp_path_factory: pytest.TempPathFactory, name: str, make):
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """Under pytest-xdist (``--dist loadgroup``), the tests of the trained baselines run on one
-    worker, so the other runs the rest while those train, rather than wait for the lock."""
-    for item in items:
-        if "trained" in getattr(item, "fixturenames", ()):
-            item.add_marker(pytest.mark.xdist_group("trained"))
+    """The tests of the trained baselines first: pytest-xdist hands its first workers the
+    collection's first tests, so one worker trains them while the other runs the rest,
+    rather than both waiting for the lock. (Its ``loadgroup`` groups nothing under pytest 9:
+    it renames ``item._nodeid``, which pytest 9 no longer reads.)"""
+    items.sort(key=lambda item: "trained" not in getattr(item, "fixturenames", ()))
 
 
 def _dataset(made) -> tuple[Path, dict]:
