@@ -1,18 +1,20 @@
-"""Usage: generate_scaling.py [PRESETS] [MODES] [--plot PNG] [--smoke]. How the cost of
-`generate` grows with the dataset and with the workers: each preset (default
-``tiny,small,thesis``; clutter presets such as ``clutter-small`` too) generated from scratch
-in each mode (default ``1,2,dask2``: one local worker, two, and a two-worker local Dask
-cluster), its wall time, stage times and content hash (the same in every mode, or the run
-fails), and every job's CPU time in the one-worker run.
+"""Usage: generate_scaling.py [PRESETS] [MODES] [--plot PNG] [--also JSON] [--smoke].
+
+How the cost of `generate` grows with the dataset and with the workers: each preset
+(default ``tiny,small,thesis``; clutter presets such as ``clutter-small`` too) generated from
+scratch in each mode (default ``1,2,dask2``: one local worker, two, and a two-worker local
+Dask cluster), its wall time, stage times and content hash (the same in every mode, or the
+run fails), and every job's CPU time in the one-worker run.
 
 From those: the cost per cloud (core-seconds, one worker), the parallel efficiency of each
 mode (T1 / (workers x Tw)), and what a 64-core cluster would take for a dataset 10 times the
 largest preset: each stage's measured jobs, ten times over, scheduled longest first on 64
-workers, plus the parent's own work (wall time less the jobs' time, one worker) ten times.
+workers, plus the parent's own work (its CPU time less the jobs', one worker) ten times.
 The plot (default docs/generate_scaling.png): time against clouds, and against workers with
-the efficiency. ``--smoke``: the tiny preset cut to one cloud a class (as generate_speed.py's
-smoke run cuts it) on one worker, no plot. Prints one JSON
-object on its last line.
+the efficiency. ``--also JSON``: an earlier run's output (its last line), whose presets join
+the table and the plot. ``--smoke``: the tiny preset cut to one cloud a class (as
+generate_speed.py's smoke run cuts it) on one worker, no plot. Prints one JSON object on its
+last line.
 """
 
 from __future__ import annotations
@@ -140,15 +142,22 @@ def cluster_estimate(one: dict[str, Any]) -> dict[str, float]:
             "clouds": one["clouds"] * SCALE}
 
 
-def plot(runs: dict[str, dict[str, dict[str, Any]]], path: Path) -> None:
+def _workers(mode: str) -> int:
+    return int(mode.removeprefix("dask"))
+
+
+def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
+    """Time against clouds (a line a mode) and against workers (a line a preset, each point
+    labelled with its parallel efficiency), from the JSON rows of the presets."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    runs = {p: {m: v for m, v in r.items() if m in ("1", "2") or m.startswith("dask")}
+            for p, r in rows.items()}
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
-    modes = sorted({m for r in runs.values() for m in r})
-    for mode in modes:
+    for mode in sorted({m for r in runs.values() for m in r}):
         pts = sorted((r[mode]["clouds"], r[mode]["wall_s"]) for r in runs.values() if mode in r)
         a.plot(*zip(*pts, strict=True), marker="o", label=f"{mode} worker(s)"
                if not mode.startswith("dask") else f"Dask, {mode[4:]} workers")
@@ -158,14 +167,19 @@ def plot(runs: dict[str, dict[str, dict[str, Any]]], path: Path) -> None:
     for preset, r in runs.items():
         if "1" not in r:
             continue
-        pts = sorted((v["workers"], v["wall_s"], m) for m, v in r.items())
-        b.plot([p[0] for p in pts if not p[2].startswith("dask")],
-               [p[1] for p in pts if not p[2].startswith("dask")], marker="o", label=preset)
+        pts = sorted((_workers(m), v["wall_s"], m) for m, v in r.items())
+        local = [p for p in pts if not p[2].startswith("dask")]
+        line, = b.plot([p[0] for p in local], [p[1] for p in local], marker="o", label=preset)
+        dask = [p for p in pts if p[2].startswith("dask")]
+        b.plot([p[0] for p in dask], [p[1] for p in dask], marker="s", linestyle="none",
+               markerfacecolor="none", color=line.get_color())
         for w, t, m in pts:
             eff = r["1"]["wall_s"] / (w * t)
-            b.annotate(f"{eff:.0%}{' (Dask)' if m.startswith('dask') else ''}", (w, t),
-                       textcoords="offset points", xytext=(4, 4), fontsize=8)
-    b.set(yscale="log", xlabel="workers", ylabel="wall time (s)", xticks=[1, 2],
+            on_dask = m.startswith("dask")
+            b.annotate(f"{eff:.0%}{' Dask' if on_dask else ''}", (w, t), fontsize=8,
+                       textcoords="offset points", xytext=(6, -11 if on_dask else 4))
+    b.set(yscale="log", xlabel="workers (squares: a local Dask cluster)",
+          ylabel="wall time (s)", xticks=[1, 2], xlim=(0.8, 2.4),
           title="against workers (parallel efficiency)")
     b.legend()
     fig.suptitle(f"grasp_bench generate on {os.cpu_count()} cores")
@@ -173,8 +187,10 @@ def plot(runs: dict[str, dict[str, dict[str, Any]]], path: Path) -> None:
     fig.savefig(path, dpi=110)
 
 
-def main(presets: list[str], modes: list[str], plot_path: Path | None, smoke: bool = False
-         ) -> None:
+def main(presets: list[str], modes: list[str], plot_path: Path | None, smoke: bool = False,
+         also: list[Path] | None = None) -> None:
+    """Run, summarise, plot; ``also``: earlier runs' JSON lines whose presets join the table,
+    the estimate and the plot (a preset run here replaces theirs)."""
     runs: dict[str, dict[str, dict[str, Any]]] = {}
     for preset in presets:
         runs[preset] = {m: run_mode(preset, m, SMOKE_CUT if smoke else {}) for m in modes}
@@ -183,8 +199,15 @@ def main(presets: list[str], modes: list[str], plot_path: Path | None, smoke: bo
             sys.exit(f"{preset}: the modes gave different datasets: {sorted(hashes)}")
     out: dict[str, Any] = {"benchmark": "generate_scaling", "cores": os.cpu_count(),
                            "presets": presets, "modes": modes, "same_bytes_every_mode": True}
+    for earlier in also or []:
+        prev = json.loads(earlier.read_text().strip().splitlines()[-1])
+        out.update({p: prev[p] for p in prev["presets"] if p not in presets})
+        out["presets"] = [*prev["presets"], *presets]
+        if "cluster_estimate" in prev:
+            out["cluster_estimate"] = prev["cluster_estimate"]
     for preset, r in runs.items():
-        row = {m: {k: v[k] for k in ("wall_s", "clouds", "stage_s")} for m, v in r.items()}
+        row: dict[str, Any] = {m: {k: v[k] for k in ("wall_s", "clouds", "stage_s",
+                                                     "content_hash")} for m, v in r.items()}
         if "1" in r:
             one = r["1"]
             row["core_s_per_cloud"] = round(one["wall_s"] / one["clouds"], 3)
@@ -193,11 +216,13 @@ def main(presets: list[str], modes: list[str], plot_path: Path | None, smoke: bo
         out[preset] = row
     largest = max((p for p in presets if "1" in runs[p]), key=lambda p: runs[p]["1"]["clouds"],
                   default=None)
-    if largest:
+    held = out.get("cluster_estimate", {}).get("clouds", 0) / SCALE
+    if largest and runs[largest]["1"]["clouds"] > held:
         out["cluster_estimate"] = {"from": largest, "cores": CLUSTER_CORES, "scale": SCALE,
                                    **cluster_estimate(runs[largest]["1"])}
+    out["presets"] = list(dict.fromkeys(out["presets"]))
     if plot_path is not None:
-        plot(runs, plot_path)
+        plot({p: out[p] for p in out["presets"]}, plot_path)
         out["plot"] = str(plot_path)
     print(json.dumps(out))
 
@@ -211,6 +236,12 @@ if __name__ == "__main__":
         args.remove(str(png))
     elif not smoke:
         png = ROOT / "docs" / "generate_scaling.png"
+    also = []
+    while "--also" in sys.argv:
+        k = sys.argv.index("--also")
+        also.append(Path(sys.argv[k + 1]))
+        args.remove(sys.argv[k + 1])
+        del sys.argv[k:k + 2]
     main(["tiny"] if smoke else (args[0].split(",") if args else ["tiny", "small", "thesis"]),
          ["1"] if smoke else (args[1].split(",") if len(args) > 1 else ["1", "2", "dask2"]),
-         None if smoke else png, smoke)
+         None if smoke else png, smoke, also)
