@@ -77,6 +77,7 @@ nav:
       - Leaderboard: leaderboard/LEADERBOARD.md
       - Measurements:
           - measurements/index.md
+          - measurements/2026-12-25-speed.md
           - measurements/2026-12-25-tracks.md
           - measurements/2026-12-25-loop-references.md
           - measurements/2026-12-22-loop-baselines.md

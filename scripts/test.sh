@@ -10,4 +10,4 @@ bash scripts/setup.sh
 .venv/bin/mypy
 # The documentation site, warnings as errors (a broken link or a stale API page fails).
 NO_MKDOCS_2_WARNING=1 .venv/bin/mkdocs build --strict --quiet
-.venv/bin/python -m pytest -n 2 "$@"
+.venv/bin/python -m pytest -n 2 --dist worksteal "$@"

@@ -62,10 +62,11 @@ def once_a_run(tmp_path_factory: pytest.TempPathFactory, name: str, make):
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
-    """The tests of the trained baselines first: pytest-xdist hands its first workers the
-    collection's first tests, so one worker trains them while the other runs the rest,
-    rather than both waiting for the lock. (Its ``loadgroup`` groups nothing under pytest 9:
-    it renames ``item._nodeid``, which pytest 9 no longer reads.)"""
+    """The tests of the trained baselines first: pytest-xdist hands its first worker the
+    collection's first tests (and steals from the end of its queue), so one worker trains
+    them while the other runs the rest, rather than both waiting for the lock. (Its
+    ``loadgroup`` groups nothing under pytest 9: it renames ``item._nodeid``, which pytest 9
+    no longer reads.)"""
     items.sort(key=lambda item: "trained" not in getattr(item, "fixturenames", ()))
 
 
