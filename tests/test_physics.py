@@ -74,6 +74,29 @@ def test_drop_is_deterministic(small_catalogue):
     assert np.array_equal(a.final_pose, b.final_pose)
 
 
+def test_a_drop_in_the_kept_world_is_the_drop_in_a_fresh_one(catalogue, monkeypatch):
+    """Drops share one world a process (emptied between, reset every few): each gives the
+    bits it gives in a world of its own, across the catalogue's shapes."""
+    from grasp_bench.simulation import physics
+
+    rng = np.random.default_rng(5)
+    names = [e.name for e in catalogue][::5]
+    cases = [(names[i % len(names)], rng.uniform(-0.1, 0.1, 2), random_quaternion(rng))
+             for i in range(16)]
+
+    def drop(case):
+        r = physics.drop_object(catalogue, case[0], case[1], case[2], stop_at_rest=True)
+        return r.final_pose.tobytes(), r.rest_time, r.min_z
+
+    fresh = []
+    for case in cases:
+        physics.clear_drop_worlds()
+        fresh.append(drop(case))
+    physics.clear_drop_worlds()
+    monkeypatch.setattr(physics, "_DROP_RESET", 3)  # resets among the kept drops too
+    assert [drop(case) for case in cases] == fresh
+
+
 @pytest.fixture(scope="module")
 def can_on_table(catalogue):
     from grasp_bench.sensing.scene import SceneConfig, place_object, posed_mesh

@@ -278,6 +278,41 @@ class Simulator:
         return float(np.linalg.norm(lin)), float(np.linalg.norm(ang))
 
 
+#: One drop world per process and time step, emptied between drops (see drop_world).
+_DROP_WORLDS: dict[tuple[int, float], Simulator] = {}
+_DROP_USES: dict[tuple[int, float], int] = {}
+#: Drops in a world before it is reset (each drop loads its collision shape anew).
+_DROP_RESET = 200
+
+
+def drop_world(time_step: float) -> Simulator:
+    """This process's drop world for ``time_step``, emptied of the last drop's body.
+
+    Kept rather than made anew: connecting, setting up and disconnecting a world cost 25 ms
+    of a 50 ms drop. The drop gives the same bits either way (Simulator.remove_bodies,
+    Simulator.reset; test_physics checks a drop against one in a fresh world).
+    """
+    key = (os.getpid(), float(time_step))
+    sim = _DROP_WORLDS.get(key)
+    if sim is None or sim.client < 0 or not sim.p.isConnected(sim.client):
+        sim = _DROP_WORLDS[key] = Simulator(time_step)
+        _DROP_USES[key] = 0
+    elif _DROP_USES[key] >= _DROP_RESET:
+        sim.reset()
+        _DROP_USES[key] = 0
+    else:
+        sim.remove_bodies()
+    _DROP_USES[key] += 1
+    return sim
+
+
+def clear_drop_worlds() -> None:
+    """Close this process's drop worlds: the next drop starts in a fresh one."""
+    for sim in _DROP_WORLDS.values():
+        sim.close()
+    _DROP_WORLDS.clear()
+
+
 @dataclass(frozen=True)
 class DropResult:
     """Outcome of dropping one object onto the table."""
@@ -311,38 +346,38 @@ def drop_object(catalogue: Catalogue, name: str, xy: np.ndarray, quaternion: np.
     position = np.array([float(xy[0]), float(xy[1]), height - lowest])
     steps = round(duration / time_step)
     hold = round(REST_HOLD / time_step)
-    with Simulator(time_step) as sim:
-        body = sim.add_object(entry, catalogue.collision_path(name), position, quaternion,
-                              inertia=mesh_inertia(mesh, entry.mass, entry.shell))
-        # Hull vertices in the body's inertial frame, so that each step needs only the row of
-        # the body's rotation that gives world z (the full pose of every step cost 4x the
-        # physics itself).
-        inertial = sim.inertial_frame(body)
-        hull_com = (hull_v - inertial[:3, 3]) @ inertial[:3, :3]
-        p, client = sim.p, sim.client
-        min_z = np.inf
-        still = 0
-        rest_step = None
-        for i in range(steps):
-            p.stepSimulation(physicsClientId=client)
-            (_, _, pz), (qx, qy, qz, qw) = p.getBasePositionAndOrientation(
-                body, physicsClientId=client)
-            z_row = np.array([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw),
-                              1 - 2 * (qx * qx + qy * qy)])
-            min_z = min(min_z, pz + float((hull_com @ z_row).min()))
-            (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(body, physicsClientId=client)
-            lin = math.sqrt(vx * vx + vy * vy + vz * vz)
-            ang = math.sqrt(wx * wx + wy * wy + wz * wz)
-            if lin < REST_LINEAR and ang < REST_ANGULAR:
-                still += 1
-                if still == hold and rest_step is None:
-                    rest_step = i - hold + 1
-                    if stop_at_rest:
-                        break
-            else:
-                still = 0
-                rest_step = None
-        final = sim.object_pose(body)
+    sim = drop_world(time_step)
+    body = sim.add_object(entry, catalogue.collision_path(name), position, quaternion,
+                          inertia=mesh_inertia(mesh, entry.mass, entry.shell))
+    # Hull vertices in the body's inertial frame, so that each step needs only the row of
+    # the body's rotation that gives world z (the full pose of every step cost 4x the
+    # physics itself).
+    inertial = sim.inertial_frame(body)
+    hull_com = (hull_v - inertial[:3, 3]) @ inertial[:3, :3]
+    p, client = sim.p, sim.client
+    min_z = np.inf
+    still = 0
+    rest_step = None
+    for i in range(steps):
+        p.stepSimulation(physicsClientId=client)
+        (_, _, pz), (qx, qy, qz, qw) = p.getBasePositionAndOrientation(
+            body, physicsClientId=client)
+        z_row = np.array([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw),
+                          1 - 2 * (qx * qx + qy * qy)])
+        min_z = min(min_z, pz + float((hull_com @ z_row).min()))
+        (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(body, physicsClientId=client)
+        lin = math.sqrt(vx * vx + vy * vy + vz * vz)
+        ang = math.sqrt(wx * wx + wy * wy + wz * wz)
+        if lin < REST_LINEAR and ang < REST_ANGULAR:
+            still += 1
+            if still == hold and rest_step is None:
+                rest_step = i - hold + 1
+                if stop_at_rest:
+                    break
+        else:
+            still = 0
+            rest_step = None
+    final = sim.object_pose(body)
     settled = rest_step is not None
     rest_time = (rest_step + 1) * time_step if rest_step is not None else float("inf")
     return DropResult(name, settled, rest_time, float(min_z), final)
