@@ -11,7 +11,7 @@ mode (T1 / (workers x Tw)), and what a 64-core cluster would take for a dataset 
 largest preset: each stage's measured jobs, ten times over, scheduled longest first on 64
 workers, plus the parent's own work (its CPU time less the jobs', one worker) ten times.
 The plot (default docs/generate_scaling.png): time against clouds, and against workers with
-the efficiency. ``--also JSON``: an earlier run's output (its last line), whose presets join
+the efficiency. ``--also JSON``: an earlier run's output (its last JSON line), whose presets join
 the table and the plot. ``--smoke``: the tiny preset cut to one cloud a class (as
 generate_speed.py's smoke run cuts it) on one worker, no plot. Prints one JSON object on its
 last line.
@@ -159,7 +159,7 @@ def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     for mode in sorted({m for r in runs.values() for m in r}):
         pts = sorted((r[mode]["clouds"], r[mode]["wall_s"]) for r in runs.values() if mode in r)
-        a.plot(*zip(*pts, strict=True), marker="o", label=f"{mode} worker(s)"
+        a.plot(*zip(*pts, strict=True), marker="o", label=f"{mode} worker{'s' * (mode != '1')}"
                if not mode.startswith("dask") else f"Dask, {mode[4:]} workers")
     a.set(xscale="log", yscale="log", xlabel="clouds", ylabel="wall time (s)",
           title="generate: time against clouds")
@@ -177,11 +177,11 @@ def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
             eff = r["1"]["wall_s"] / (w * t)
             on_dask = m.startswith("dask")
             b.annotate(f"{eff:.0%}{' Dask' if on_dask else ''}", (w, t), fontsize=8,
-                       textcoords="offset points", xytext=(6, -11 if on_dask else 4))
+                       textcoords="offset points", xytext=(6, 4 if on_dask else -11))
     b.set(yscale="log", xlabel="workers (squares: a local Dask cluster)",
           ylabel="wall time (s)", xticks=[1, 2], xlim=(0.8, 2.4),
           title="against workers (parallel efficiency)")
-    b.legend()
+    b.legend(loc="center", bbox_to_anchor=(0.45, 0.62))
     fig.suptitle(f"grasp_bench generate on {os.cpu_count()} cores")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -200,7 +200,8 @@ def main(presets: list[str], modes: list[str], plot_path: Path | None, smoke: bo
     out: dict[str, Any] = {"benchmark": "generate_scaling", "cores": os.cpu_count(),
                            "presets": presets, "modes": modes, "same_bytes_every_mode": True}
     for earlier in also or []:
-        prev = json.loads(earlier.read_text().strip().splitlines()[-1])
+        prev = json.loads([line for line in earlier.read_text().splitlines()
+                           if line.startswith("{")][-1])
         out.update({p: prev[p] for p in prev["presets"] if p not in presets})
         out["presets"] = [*prev["presets"], *presets]
         if "cluster_estimate" in prev:
