@@ -93,7 +93,7 @@ def test_a_drop_in_the_kept_world_is_the_drop_in_a_fresh_one(catalogue, monkeypa
         physics.clear_drop_worlds()
         fresh.append(drop(case))
     physics.clear_drop_worlds()
-    monkeypatch.setattr(physics, "_DROP_RESET", 3)  # resets among the kept drops too
+    monkeypatch.setattr(physics.DROP_WORLDS, "reset_every", 3)  # resets among the kept drops too
     assert [drop(case) for case in cases] == fresh
 
 

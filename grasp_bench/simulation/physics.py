@@ -278,39 +278,53 @@ class Simulator:
         return float(np.linalg.norm(lin)), float(np.linalg.norm(ang))
 
 
-#: One drop world per process and time step, emptied between drops (see drop_world).
-_DROP_WORLDS: dict[tuple[int, float], Simulator] = {}
-_DROP_USES: dict[tuple[int, float], int] = {}
-#: Drops in a world before it is reset (each drop loads its collision shape anew).
-_DROP_RESET = 200
+class KeptWorlds:
+    """Worlds kept one per process and time step, each emptied of the last use's bodies
+    (Simulator.remove_bodies) and reset every ``reset_every`` uses (Simulator.reset, which
+    also drops the collision shapes that pile up): what runs in one gives the bits it gives
+    in a fresh world (test_physics checks drops and trials so)."""
+
+    def __init__(self, reset_every: int):
+        self.reset_every = reset_every
+        self._worlds: dict[tuple[int, float], Simulator] = {}
+        self._uses: dict[tuple[int, float], int] = {}
+
+    def get(self, time_step: float, solver_iterations: int | None = None) -> Simulator:
+        """This process's world for ``time_step``, emptied (``solver_iterations`` set when
+        it is made)."""
+        key = (os.getpid(), float(time_step))
+        sim = self._worlds.get(key)
+        if sim is None or sim.client < 0 or not sim.p.isConnected(sim.client):
+            sim = self._worlds[key] = Simulator(time_step, solver_iterations=solver_iterations)
+            self._uses[key] = 0
+        elif self._uses[key] >= self.reset_every:
+            sim.reset()
+            self._uses[key] = 0
+        else:
+            sim.remove_bodies()
+        self._uses[key] += 1
+        return sim
+
+    def clear(self) -> None:
+        """Close this process's worlds: the next use starts in a fresh one."""
+        for sim in self._worlds.values():
+            sim.close()
+        self._worlds.clear()
+
+
+#: The drop worlds: kept, as connecting, setting up and disconnecting a world cost 25 ms of
+#: a 50 ms drop; reset every 200 drops (each drop loads its collision shape anew).
+DROP_WORLDS = KeptWorlds(200)
 
 
 def drop_world(time_step: float) -> Simulator:
-    """This process's drop world for ``time_step``, emptied of the last drop's body.
-
-    Kept rather than made anew: connecting, setting up and disconnecting a world cost 25 ms
-    of a 50 ms drop. The drop gives the same bits either way (Simulator.remove_bodies,
-    Simulator.reset; test_physics checks a drop against one in a fresh world).
-    """
-    key = (os.getpid(), float(time_step))
-    sim = _DROP_WORLDS.get(key)
-    if sim is None or sim.client < 0 or not sim.p.isConnected(sim.client):
-        sim = _DROP_WORLDS[key] = Simulator(time_step)
-        _DROP_USES[key] = 0
-    elif _DROP_USES[key] >= _DROP_RESET:
-        sim.reset()
-        _DROP_USES[key] = 0
-    else:
-        sim.remove_bodies()
-    _DROP_USES[key] += 1
-    return sim
+    """This process's drop world for ``time_step``, emptied of the last drop's body."""
+    return DROP_WORLDS.get(time_step)
 
 
 def clear_drop_worlds() -> None:
     """Close this process's drop worlds: the next drop starts in a fresh one."""
-    for sim in _DROP_WORLDS.values():
-        sim.close()
-    _DROP_WORLDS.clear()
+    DROP_WORLDS.clear()
 
 
 @dataclass(frozen=True)

@@ -5,14 +5,13 @@ of a trial (approach, close, lift, hold) as a method over their shared state."""
 from __future__ import annotations
 
 import math
-import os
 from typing import Any
 
 import numpy as np
 
 from grasp_bench.simulation.feasibility import ObjectModel, TrialPlan
 from grasp_bench.simulation.gripper import LEFT, PALM, GripperConfig, gripper_boxes
-from grasp_bench.simulation.physics import COLLISION_MARGIN, Simulator
+from grasp_bench.simulation.physics import COLLISION_MARGIN, KeptWorlds, Simulator
 from grasp_bench.simulation.trial_config import GraspTrialConfig
 from grasp_bench.transforms import from_xyzw, matrix_to_quat, pose_matrix, to_xyzw
 
@@ -51,32 +50,17 @@ _FORCES = [GANTRY_FORCE] * 3 + [GANTRY_TORQUE]
 _GAINS = [1.0] * 4
 _ZEROS = [0.0] * 4
 
-#: One trial world per process and time step, emptied between trials.
-_WORLDS: dict[tuple[int, float], Simulator] = {}
-
-#: Trials per world before it is reset (which empties its cache of collision shapes).
-_WORLD_TRIALS = 1000
-_WORLD_USES: dict[tuple[int, float], int] = {}
+#: One trial world per process and time step, emptied between trials; reset every 1,000
+#: (which empties its cache of collision shapes). Kept rather than reset: a reset and new
+#: collision shapes cost 4-10 ms a trial.
+TRIAL_WORLDS = KeptWorlds(1000)
 
 
 def _world(time_step: float, iterations: int, cone_friction: bool = True,
            residual: float = 1e-7) -> Simulator:
-    """This process's trial world for ``time_step``, emptied of the last trial's bodies (see
-    Simulator.remove_bodies), with ``iterations`` solver iterations a step.
-
-    Kept rather than reset: a reset and new collision shapes cost 4-10 ms a trial.
-    """
-    key = (os.getpid(), float(time_step))
-    sim = _WORLDS.get(key)
-    if sim is None or sim.client < 0 or not sim.p.isConnected(sim.client):
-        sim = _WORLDS[key] = Simulator(time_step, solver_iterations=iterations)
-        _WORLD_USES[key] = 0
-    elif _WORLD_USES[key] >= _WORLD_TRIALS:
-        sim.reset()
-        _WORLD_USES[key] = 0
-    else:
-        sim.remove_bodies()
-    _WORLD_USES[key] += 1
+    """This process's trial world for ``time_step``, emptied of the last trial's bodies, with
+    ``iterations`` solver iterations a step."""
+    sim = TRIAL_WORLDS.get(time_step, iterations)
     sim.p.setPhysicsEngineParameter(numSolverIterations=int(iterations),
                                     fixedTimeStep=float(time_step),
                                     enableConeFriction=int(cone_friction),
@@ -87,9 +71,7 @@ def _world(time_step: float, iterations: int, cone_friction: bool = True,
 
 def clear_worlds() -> None:
     """Close this process's trial worlds: the next trial starts in a fresh one."""
-    for sim in _WORLDS.values():
-        sim.close()
-    _WORLDS.clear()
+    TRIAL_WORLDS.clear()
 
 
 def lift_profile(height: float, duration: float, acceleration: float, t: float) -> float:
