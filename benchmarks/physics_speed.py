@@ -1,12 +1,17 @@
-"""Usage: physics_speed.py [DATASET] [GRASPS] [--reference]. Physics grasp trials per second
-per core (target >= 20; the old trial ran 4.4/s/core in labeller_speed.py) and their success
-rate, on a fixed sample of grasps.
+"""Usage: physics_speed.py [DATASET] [GRASPS] [--reference] [--stability] [--decide]. Physics grasp
+trials per second per core (target >= 50, issue 33; 22.3 before the decision in the lift) and
+their success rate, on a fixed sample of grasps.
 
 The sample: with DATASET, GRASPS (default 200) grasps drawn as trial_stability.py draws them
 (stratified by class, 60 % kept, all simulated); without, the catalogue's first two objects
 of each class are captured and labelled here (seeded) and GRASPS grasps are taken from their
 labels the same way. ``--reference`` also runs physics.REFERENCE_TRIAL (the slow trial the
 default one was measured against) on the same sample and reports both success rates.
+``--stability`` also executes each grasp at its float32-rounded pose and at two poses 0.1 mm /
+0.1 degree away (trial_stability.neighbours, seeded by the grasp's place in the sample) and
+reports the share whose outcome none of them changes. ``--decide`` times the trial with
+``decide_in_lift`` (a success decided in the lift, off by default) and also reports how many of
+the sample's outcomes it leaves as the default trial's.
 
 ``--smoke``: 8 grasps (one a class, unless GRASPS is given), from the first object of each
 class without DATASET, in seconds.
@@ -101,8 +106,21 @@ def run(catalogue: Catalogue, sample: list[Grasp], cfg: GraspTrialConfig) -> dic
             "held": [int(h) for h in held]}
 
 
+def stability(catalogue: Catalogue, sample: list[Grasp], held: list[int],
+              cfg: GraspTrialConfig) -> float:
+    """The share of the sample whose outcome (``held``) none of its neighbours changes."""
+    from trial_stability import neighbours
+
+    same = 0
+    for k, (g, h) in enumerate(zip(sample, held, strict=True)):
+        rng = np.random.default_rng(np.random.SeedSequence([12, k]))
+        same += all(grasp_trial(catalogue, g[0], g[1], pos, q, g[4], cfg=cfg).success == h
+                    for pos, q in neighbours(g[2], g[3], rng))
+    return same / len(sample)
+
+
 def main(dataset: str | None = None, n: int = 200, reference: bool = False,
-         smoke: bool = False) -> None:
+         smoke: bool = False, stable: bool = False, decide: bool = False) -> None:
     cat = Catalogue.load()
     sample = (dataset_sample(dataset, cat, n) if dataset
               else captured_sample(cat, n, objects=1 if smoke else 2))
@@ -113,15 +131,16 @@ def main(dataset: str | None = None, n: int = 200, reference: bool = False,
     for name in sorted({g[0] for g in sample}):
         object_model(cat, name)
     load = time.perf_counter() - t0
-    fast = run(cat, sample, GraspTrialConfig())
+    cfg = GraspTrialConfig(decide_in_lift=decide)
+    fast = run(cat, sample, cfg)
     out: dict[str, Any] = {
         "benchmark": "physics_speed", "cores": os.cpu_count(),
-        "sample": dataset or "captured", "grasps": len(sample),
+        "sample": dataset or "captured", "grasps": len(sample), "decide_in_lift": decide,
         "physics_trials_per_s_per_core": fast["trials_per_s_per_core"],
         "physics_trials_per_s_wall": fast["trials_per_s_wall"],
         "success_rate": fast["success_rate"], "per_class_success": fast["per_class_success"],
         "cpu_s": fast["cpu_s"], "wall_s": fast["wall_s"], "model_load_s": round(load, 2),
-        "target_trials_per_s_per_core": 20}
+        "target_trials_per_s_per_core": 50}
     line = (f"{len(sample)} trials: {fast['trials_per_s_per_core']:.1f} trials/s/core "
             f"(CPU), {fast['trials_per_s_wall']:.1f}/s wall; success {fast['success_rate']:.1%}")
     if reference:
@@ -135,6 +154,16 @@ def main(dataset: str | None = None, n: int = 200, reference: bool = False,
                     "outcome_agreement": round(agree, 4)})
         line += (f"; reference {ref['success_rate']:.1%} at "
                  f"{ref['trials_per_s_per_core']:.2f} trials/s/core, outcomes agree {agree:.1%}")
+    if decide:
+        default = run(cat, sample, GraspTrialConfig())
+        out["default_trials_per_s_per_core"] = default["trials_per_s_per_core"]
+        out["outcomes_as_default"] = round(float(np.mean(
+            np.array(default["held"]) == np.array(fast["held"]))), 4)
+        line += (f"; the default trial {default['trials_per_s_per_core']:.1f}/s, outcomes as "
+                 f"it {out['outcomes_as_default']:.1%}")
+    if stable:
+        out["outcome_stability"] = round(stability(cat, sample, fast["held"], cfg), 4)
+        line += f"; outcomes stable {out['outcome_stability']:.1%}"
     print(line)
     print(json.dumps(out))
 
@@ -145,4 +174,4 @@ if __name__ == "__main__":
     sizes = [int(a) for a in args if a.isdigit()]
     main(args[0] if args and not args[0].isdigit() else None,
          sizes[0] if sizes else 8 if smoke else 200, reference="--reference" in sys.argv,
-         smoke=smoke)
+         smoke=smoke, stable="--stability" in sys.argv, decide="--decide" in sys.argv)

@@ -172,7 +172,7 @@ def test_kept_scene_grasps_meet_no_neighbour(catalogue, captured, labelled):
 
 def test_a_scene_of_one_object_tries_grasps_as_the_lone_trial(catalogue):
     from grasp_bench.simulation.scene_trial import SceneModel, scene_trial
-    from grasp_bench.simulation.trial import grasp_trial
+    from grasp_bench.simulation.trial import GraspTrialConfig, grasp_trial
 
     scene = build_scene(catalogue, ["can_04"], "packed", ClutterConfig(),
                         np.random.default_rng(2))
@@ -181,12 +181,20 @@ def test_a_scene_of_one_object_tries_grasps_as_the_lone_trial(catalogue):
     centre = model.vertices.mean(axis=0)
     down = _top_down(model.vertices)
     outcomes = []
+    # A scene trial runs the whole lift and hold (the loop reads every pose at the end).
+    whole = GraspTrialConfig(decide_in_lift=False)
     for depth in (0.01, 0.03, 0.05):
         pos = np.array([centre[0], centre[1], top - depth])
-        alone = grasp_trial(catalogue, "can_04", scene.poses[0], pos, down, 0.10)
+        alone = grasp_trial(catalogue, "can_04", scene.poses[0], pos, down, 0.10, cfg=whole)
         inside = scene_trial(model, pos, down, 0.10)
         assert (inside.success, inside.infeasible) == (alone.success, alone.infeasible)
         assert inside.lift == pytest.approx(alone.lift, abs=1e-9)
+        decided = grasp_trial(catalogue, "can_04", scene.poses[0], pos, down, 0.10,
+                              cfg=GraspTrialConfig(decide_in_lift=True))
+        assert decided.success == alone.success
+        # Even asked to decide in the lift, the scene trial runs it all.
+        asked = scene_trial(model, pos, down, 0.10, cfg=GraspTrialConfig(decide_in_lift=True))
+        assert asked.lift == inside.lift
         outcomes.append(alone.success)
     assert any(outcomes)
 

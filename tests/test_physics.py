@@ -276,6 +276,31 @@ def test_trials_do_not_depend_on_what_ran_before(catalogue, can_on_table):
     assert [t["object"] for t in first] == [t["object"] for t in again]
 
 
+def test_a_held_grasp_is_decided_in_the_lift_and_only_when_it_is_still(catalogue,
+                                                                       can_on_table):
+    from grasp_bench.simulation.trial import GraspTrialConfig, grasp_trial
+
+    pose, v = can_on_table
+    grasp = (catalogue, "can_01", pose, *_top_down(v))
+    phases = []
+    for cfg in (GraspTrialConfig(decide_in_lift=True), GraspTrialConfig(),
+                GraspTrialConfig(decide_in_lift=True, decide_window=0.4),
+                GraspTrialConfig(decide_in_lift=True, decide_margin=0.5)):
+        trace: list = []
+        result = grasp_trial(*grasp, cfg=cfg, trace=trace)
+        assert result.success
+        phases.append([t["phase"] for t in trace])
+    decided, whole, too_long, too_low = phases
+    # Decided: the lift stops past half way (200 steps at 3 ms, a look every 3) and no hold.
+    assert "hold" not in decided and decided[-1] == "lift"
+    assert 100 // 3 <= decided.count("lifting") < 200 // 3
+    assert whole.count("lifting") == 200 // 3 and whole[-1] == "hold"
+    # A still window longer than the lift has left, or a height no lift reaches: no decision.
+    assert too_long == whole and too_low == whole
+    with pytest.raises(ValueError, match="decide_from"):
+        GraspTrialConfig(decide_from=1.5)
+
+
 def test_fast_trial_agrees_with_the_reference_on_a_good_grasp(catalogue, can_on_table):
     from grasp_bench.simulation.trial import REFERENCE_TRIAL, grasp_trial
 

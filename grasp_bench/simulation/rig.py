@@ -135,6 +135,13 @@ class TrialRig:
         self.every = max(1, round(0.01 / dt))
         self.lost = 0
         self.table_on = True
+        #: Whether lift may decide a success (GraspTrialConfig.decide_in_lift); scene trials
+        #: switch it off, as the loop reads every object's pose after the whole lift and hold.
+        self.may_decide = cfg.early_stop and cfg.decide_in_lift
+        #: How much of the lift (m) was left when the lift decided a success (None: it did not).
+        self.decided: float | None = None
+        #: The lift's recent (time, object pose against the palm) while it may decide.
+        self.window: list[tuple[float, np.ndarray, np.ndarray]] = []
 
     def place_object(self, object_pose: np.ndarray) -> None:
         """Spawn the object at ``object_pose`` ((4, 4) float64, object frame in the world)."""
@@ -375,8 +382,35 @@ class TrialRig:
             if cfg.early_stop and i % every == 0 and self.dropped():
                 self.record("lift")
                 return False
+            if (self.may_decide and i % every == 0 and i >= cfg.decide_from * n
+                    and self.held_still(i * dt)):
+                self.decided = cfg.lift_height - h
+                break
         self.record("lift")
         return True
+
+    def held_still(self, t: float) -> bool:
+        """Whether the lift can decide a success at time ``t`` (s) (see
+        GraspTrialConfig.decide_in_lift); called every `every` steps from decide_from on."""
+        p, c, cfg, window = self.p, self.c, self.cfg, self.window
+        z = p.getBasePositionAndOrientation(self.obj, physicsClientId=c)[0][2]
+        if z - self.rest_com[2] < cfg.min_lift + cfg.decide_margin or self.lost or not (
+                self.grips(self.obj)):
+            window.clear()
+            return False
+        pos, orn = p.getBasePositionAndOrientation(self.obj, physicsClientId=c)
+        palm = p.getLinkState(self.body, _PALM, physicsClientId=c)
+        inv_pos, inv_orn = p.invertTransform(palm[4], palm[5])
+        rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, pos, orn)
+        window.append((t, np.asarray(rel_pos), np.asarray(rel_orn)))
+        old = [w for w in window if t - w[0] >= cfg.decide_window - 1e-9]
+        if not old:
+            return False
+        t0, pos0, orn0 = old[-1]
+        span = t - t0
+        turn = 2.0 * math.acos(min(1.0, abs(float(np.dot(window[-1][2], orn0)))))
+        return bool(np.linalg.norm(window[-1][1] - pos0) <= cfg.decide_speed * span
+                    and turn <= cfg.decide_turn * span)
 
     def hold(self) -> None:
         """Hold at the top for ``cfg.hold_time``, shaken (see GraspTrialConfig.hold_time)."""
@@ -412,7 +446,8 @@ class TrialRig:
         self.build_gripper()
         self.approach()
         self.close()
-        if not (self.cfg.early_stop and self.closed_on_nothing()) and self.lift():
+        if (not (self.cfg.early_stop and self.closed_on_nothing()) and self.lift()
+                and self.decided is None):
             self.hold()
         return self.measure()
 
@@ -422,4 +457,6 @@ class TrialRig:
         p, c = self.p, self.c
         com = np.asarray(p.getBasePositionAndOrientation(self.obj, physicsClientId=c)[0])
         touch = [self.touching(j) for j in (_LEFT, _RIGHT)]
-        return float(com[2] - self.rest_com[2]), touch[0], touch[1]
+        # A decided lift counts the height still to go: the object moves with the palm.
+        rise = float(com[2] - self.rest_com[2]) + (self.decided or 0.0)
+        return rise, touch[0], touch[1]

@@ -117,6 +117,7 @@ def scene_trial(scene: SceneModel, position: np.ndarray,
         return SceneTrial(False, grasped, 0.0, 0, why, scene.poses.copy())
     plan = plan_trial(plan_model, eye, pos, quat, float(width), open_w, g, cfg)
     rig = TrialRig(scene.models[grasped], plan, g, cfg, float(cfg.time_step))
+    rig.may_decide = False  # the loop lays out the next round from every pose at the end
     rig.place_object(scene.poses[grasped])
     others = {i: rig.spawn(m, scene.poses[i]) for i, m in enumerate(scene.models)
               if i != grasped}

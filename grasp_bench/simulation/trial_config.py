@@ -88,6 +88,20 @@ class GraspTrialConfig:
     #: that, and no outcome changed (docs/PHYSICS_TRIAL.md#the-hold).
     skip_fade_out: bool = True
     lost_time: float = 0.05
+    #: With early_stop, decide a success in the lift and stop there (the rest of the lift
+    #: and the hold skipped): once past decide_from of the lift, the object risen min_lift +
+    #: decide_margin, touching both fingers, and moved under decide_speed (m/s) and turned
+    #: under decide_turn (rad/s) against the palm over the last decide_window (s). A held
+    #: object creeps steadily against the palm, so a rate decides, not a distance. Off by
+    #: default: 1.25-1.36x faster, but it held 2 more of thesis 1.5.0's 2,038 simulated rows
+    #: (the hold would have shaken them loose), so it waits for a new dataset version
+    #: (docs/PHYSICS_TRIAL.md#the-decision-in-the-lift).
+    decide_in_lift: bool = False
+    decide_from: float = 0.5
+    decide_margin: float = 0.005
+    decide_window: float = 0.05
+    decide_speed: float = 0.02
+    decide_turn: float = 0.1
     #: Fingertip grasps: a grasp approaching downwards whose lowest box corner (at the grasp
     #: pose and width) is at most tip_snap above the table is moved on along its approach
     #: until that corner is tip_depth below the table top, as a guarded move would leave
@@ -108,9 +122,14 @@ class GraspTrialConfig:
                     self.lift_acceleration) > 0,
                 "approach_speed, close_speed, close_time, lift_time and lift_acceleration "
                 "must be > 0")
+        require(0 <= self.decide_from <= 1 and min(self.decide_window, self.decide_speed,
+                                                   self.decide_turn) > 0,
+                "decide_from must be in [0, 1], decide_window, decide_speed and decide_turn "
+                "> 0")
         require(min(self.hold_time, self.settle_time, self.lost_time, self.open_margin,
                     self.approach_clearance, self.table_tolerance, self.tip_snap,
-                    self.tip_depth, self.table_sink, self.shake_ramp) >= 0,
+                    self.tip_depth, self.table_sink, self.shake_ramp,
+                    self.decide_margin) >= 0,
                 "times, margins and tolerances must be >= 0")
 
 
