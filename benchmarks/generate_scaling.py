@@ -158,12 +158,21 @@ def plot(rows: dict[str, dict[str, Any]], path: Path) -> None:
             for p, r in rows.items()}
     fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
     for mode in sorted({m for r in runs.values() for m in r}):
-        pts = sorted((r[mode]["clouds"], r[mode]["wall_s"]) for r in runs.values() if mode in r)
-        a.plot(*zip(*pts, strict=True), marker="o", label=f"{mode} worker{'s' * (mode != '1')}"
-               if not mode.startswith("dask") else f"Dask, {mode[4:]} workers")
-    a.set(xscale="log", yscale="log", xlabel="clouds", ylabel="wall time (s)",
-          title="generate: time against clouds")
-    a.legend()
+        name = (f"{mode} worker{'s' * (mode != '1')}" if not mode.startswith("dask")
+                else f"Dask, {mode[4:]} workers")
+        colour = None
+        # A clutter scene is one capture of five objects: its own line, dashed.
+        for clutter in (False, True):
+            pts = sorted((r[mode]["clouds"], r[mode]["wall_s"]) for p, r in runs.items()
+                         if mode in r and p.startswith("clutter") == clutter)
+            if pts:
+                line, = a.plot(*zip(*pts, strict=True), marker="o", color=colour,
+                               linestyle="--" if clutter else "-",
+                               label=f"{name}{', clutter scenes' if clutter else ''}")
+                colour = line.get_color()
+    a.set(xscale="log", yscale="log", xlabel="clouds (clutter: scenes)",
+          ylabel="wall time (s)", title="generate: time against clouds")
+    a.legend(fontsize=8)
     for preset, r in runs.items():
         if "1" not in r:
             continue
