@@ -1,5 +1,5 @@
 """Usage: physics_speed.py [DATASET] [GRASPS] [--reference] [--stability] [--decide]. Physics grasp
-trials per second per core (target >= 50, issue 33; 22.3 before the decision in the lift) and
+trials per second per core (target >= 50; the default trial ran 22-28 on 2026-12-25) and
 their success rate, on a fixed sample of grasps.
 
 The sample: with DATASET, GRASPS (default 200) grasps drawn as trial_stability.py draws them
