@@ -1,6 +1,6 @@
-"""Usage: physics_speed.py [DATASET] [GRASPS] [--reference] [--stability] [--decide]. Physics grasp
-trials per second per core (target >= 50; the default trial ran 22-28 on 2026-12-25) and
-their success rate, on a fixed sample of grasps.
+"""Usage: physics_speed.py [DATASET] [GRASPS] [--reference] [--stability] [--decide]
+[--lift-step S]. Physics grasp trials per second per core (target >= 50; the default trial
+ran 22-28 on 2026-12-25) and their success rate, on a fixed sample of grasps.
 
 The sample: with DATASET, GRASPS (default 200) grasps drawn as trial_stability.py draws them
 (stratified by class, 60 % kept, all simulated); without, the catalogue's first two objects
@@ -10,8 +10,9 @@ default one was measured against) on the same sample and reports both success ra
 ``--stability`` also executes each grasp at its float32-rounded pose and at two poses 0.1 mm /
 0.1 degree away (trial_stability.neighbours, seeded by the grasp's place in the sample) and
 reports the share whose outcome none of them changes. ``--decide`` times the trial with
-``decide_in_lift`` (a success decided in the lift, off by default) and also reports how many of
-the sample's outcomes it leaves as the default trial's.
+``decide_in_lift`` (a success decided in the lift, off by default), ``--lift-step S`` with the
+lift and hold at S-second steps; either also runs the default trial and reports its figures
+beside (``default_*``) and how many of the sample's outcomes the variant leaves as its.
 
 ``--smoke``: 8 grasps (one a class, unless GRASPS is given), from the first object of each
 class without DATASET, in seconds.
@@ -120,7 +121,8 @@ def stability(catalogue: Catalogue, sample: list[Grasp], held: list[int],
 
 
 def main(dataset: str | None = None, n: int = 200, reference: bool = False,
-         smoke: bool = False, stable: bool = False, decide: bool = False) -> None:
+         smoke: bool = False, stable: bool = False, decide: bool = False,
+         lift_step: float | None = None) -> None:
     cat = Catalogue.load()
     sample = (dataset_sample(dataset, cat, n) if dataset
               else captured_sample(cat, n, objects=1 if smoke else 2))
@@ -131,11 +133,12 @@ def main(dataset: str | None = None, n: int = 200, reference: bool = False,
     for name in sorted({g[0] for g in sample}):
         object_model(cat, name)
     load = time.perf_counter() - t0
-    cfg = GraspTrialConfig(decide_in_lift=decide)
+    cfg = GraspTrialConfig(decide_in_lift=decide, lift_time_step=lift_step)
     fast = run(cat, sample, cfg)
     out: dict[str, Any] = {
         "benchmark": "physics_speed", "cores": os.cpu_count(),
         "sample": dataset or "captured", "grasps": len(sample), "decide_in_lift": decide,
+        "lift_time_step": lift_step,
         "physics_trials_per_s_per_core": fast["trials_per_s_per_core"],
         "physics_trials_per_s_wall": fast["trials_per_s_wall"],
         "success_rate": fast["success_rate"], "per_class_success": fast["per_class_success"],
@@ -143,35 +146,48 @@ def main(dataset: str | None = None, n: int = 200, reference: bool = False,
         "target_trials_per_s_per_core": 50}
     line = (f"{len(sample)} trials: {fast['trials_per_s_per_core']:.1f} trials/s/core "
             f"(CPU), {fast['trials_per_s_wall']:.1f}/s wall; success {fast['success_rate']:.1%}")
-    if reference:
-        ref = run(cat, sample, REFERENCE_TRIAL)
-        agree = float(np.mean(np.array(ref["held"]) == np.array(fast["held"])))
-        out.update({"reference_success_rate": ref["success_rate"],
-                    "reference_per_class_success": ref["per_class_success"],
-                    "reference_trials_per_s_per_core": ref["trials_per_s_per_core"],
-                    "success_rate_difference": round(fast["success_rate"]
-                                                     - ref["success_rate"], 4),
-                    "outcome_agreement": round(agree, 4)})
-        line += (f"; reference {ref['success_rate']:.1%} at "
-                 f"{ref['trials_per_s_per_core']:.2f} trials/s/core, outcomes agree {agree:.1%}")
-    if decide:
+    # A variant (--decide, --lift-step) is also set beside the default trial on every figure.
+    trials = {"": (cfg, fast)}
+    if cfg != GraspTrialConfig():
         default = run(cat, sample, GraspTrialConfig())
+        trials["default_"] = (GraspTrialConfig(), default)
         out["default_trials_per_s_per_core"] = default["trials_per_s_per_core"]
         out["outcomes_as_default"] = round(float(np.mean(
             np.array(default["held"]) == np.array(fast["held"]))), 4)
         line += (f"; the default trial {default['trials_per_s_per_core']:.1f}/s, outcomes as "
                  f"it {out['outcomes_as_default']:.1%}")
+    if reference:
+        ref = run(cat, sample, REFERENCE_TRIAL)
+        out.update({"reference_success_rate": ref["success_rate"],
+                    "reference_per_class_success": ref["per_class_success"],
+                    "reference_trials_per_s_per_core": ref["trials_per_s_per_core"],
+                    "success_rate_difference": round(fast["success_rate"]
+                                                     - ref["success_rate"], 4)})
+        for key, (_, r) in trials.items():
+            out[f"{key}outcome_agreement"] = round(float(np.mean(
+                np.array(ref["held"]) == np.array(r["held"]))), 4)
+        line += (f"; reference {ref['success_rate']:.1%} at "
+                 f"{ref['trials_per_s_per_core']:.2f} trials/s/core, outcomes agree "
+                 f"{out['outcome_agreement']:.1%}")
     if stable:
-        out["outcome_stability"] = round(stability(cat, sample, fast["held"], cfg), 4)
+        for key, (c, r) in trials.items():
+            out[f"{key}outcome_stability"] = round(stability(cat, sample, r["held"], c), 4)
         line += f"; outcomes stable {out['outcome_stability']:.1%}"
     print(line)
     print(json.dumps(out))
 
 
 if __name__ == "__main__":
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    smoke = "--smoke" in sys.argv
+    argv = sys.argv[1:]
+    step = None
+    if "--lift-step" in argv:
+        k = argv.index("--lift-step")
+        step = float(argv[k + 1])
+        del argv[k:k + 2]
+    args = [a for a in argv if not a.startswith("--")]
+    smoke = "--smoke" in argv
     sizes = [int(a) for a in args if a.isdigit()]
     main(args[0] if args and not args[0].isdigit() else None,
-         sizes[0] if sizes else 8 if smoke else 200, reference="--reference" in sys.argv,
-         smoke=smoke, stable="--stability" in sys.argv, decide="--decide" in sys.argv)
+         sizes[0] if sizes else 8 if smoke else 200, reference="--reference" in argv,
+         smoke=smoke, stable="--stability" in argv, decide="--decide" in argv,
+         lift_step=step)

@@ -301,6 +301,26 @@ def test_a_held_grasp_is_decided_in_the_lift_and_only_when_it_is_still(catalogue
         GraspTrialConfig(decide_from=1.5)
 
 
+def test_the_lift_and_hold_take_their_own_step(catalogue, can_on_table):
+    from grasp_bench.simulation.trial import GraspTrialConfig, grasp_trial
+
+    pose, v = can_on_table
+    grasp = (catalogue, "can_01", pose, *_top_down(v))
+    whole: list = []
+    at_5ms: list = []
+    assert grasp_trial(*grasp, trace=whole) == grasp_trial(
+        *grasp, cfg=GraspTrialConfig(lift_time_step=0.003))
+    assert grasp_trial(*grasp, cfg=GraspTrialConfig(lift_time_step=0.005), trace=at_5ms).success
+    # 0.6 s of lift: 200 steps of 3 ms or 120 of 5 ms, a look about every 10 ms (3 or 2).
+    assert [t["phase"] for t in whole].count("lifting") == 200 // 3
+    assert [t["phase"] for t in at_5ms].count("lifting") == 120 // 2
+    # The close is at time_step either way.
+    assert [(t["object"], t["fingers"]) for t in whole if t["phase"] == "closing"] == [
+        (t["object"], t["fingers"]) for t in at_5ms if t["phase"] == "closing"]
+    with pytest.raises(ValueError, match="lift_time_step"):
+        GraspTrialConfig(lift_time_step=0.0)
+
+
 def test_fast_trial_agrees_with_the_reference_on_a_good_grasp(catalogue, can_on_table):
     from grasp_bench.simulation.trial import REFERENCE_TRIAL, grasp_trial
 

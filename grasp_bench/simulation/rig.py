@@ -361,10 +361,16 @@ class TrialRig:
     def lift(self) -> bool:
         """Lift ``cfg.lift_height`` along lift_profile; False when the object dropped on the
         way (with ``cfg.early_stop``)."""
-        p, c, cfg, dt, every = self.p, self.c, self.cfg, self.dt, self.every
+        p, c, cfg = self.p, self.c, self.cfg
         if cfg.lift_iterations != cfg.solver_iterations:
             p.setPhysicsEngineParameter(numSolverIterations=cfg.lift_iterations,
                                         physicsClientId=c)
+        if cfg.lift_time_step is not None and cfg.lift_time_step != self.dt:
+            # The lift and the hold at their own step (the hold reads self.dt and self.every).
+            self.dt = float(cfg.lift_time_step)
+            self.every = max(1, round(0.01 / self.dt))
+            p.setPhysicsEngineParameter(fixedTimeStep=self.dt, physicsClientId=c)
+        dt, every = self.dt, self.every
         gx, gy, gz = self.at
         stop0, stop_rate = self.plan.table_stop, self.plan.table_stop_rate
         n = max(1, round(cfg.lift_time / dt))

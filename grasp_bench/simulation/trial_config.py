@@ -58,6 +58,9 @@ class GraspTrialConfig:
     #: in the lift and hold (lift_iterations): the coarsest that keep thin objects' outcomes
     #: (docs/PHYSICS_TRIAL.md#time-step-and-solver-iterations).
     time_step: float = 0.003
+    #: The step of the lift and the hold, when not time_step (None: time_step): measured as
+    #: one of the trial's speed-ups (docs/measurements/2026-12-25-speed.md), not a default.
+    lift_time_step: float | None = None
     solver_iterations: int = 50
     lift_iterations: int = 50
     #: The solver stops iterating once the largest change of an impulse in an iteration is
@@ -114,6 +117,8 @@ class GraspTrialConfig:
     table_sink: float = 0.001
 
     def __post_init__(self) -> None:
+        require(self.lift_time_step is None or self.lift_time_step > 0,
+                "lift_time_step must be > 0, or None for time_step")
         require(self.time_step > 0 and min(self.solver_iterations, self.lift_iterations) >= 1
                 and self.solver_residual >= 0,
                 "time_step must be > 0, solver_iterations and lift_iterations >= 1, "
