@@ -16,11 +16,23 @@ def canonical(q: np.ndarray) -> np.ndarray:
     return np.where(q[..., :1] < 0, -q, q)
 
 
+#: The last conversion of up to _MEMO_SIZE numbers, kept to answer the same quaternions again:
+#: the labeller converts each annealing step's rotations about nine times, a tenth of its time
+#: (docs/measurements/2026-12-25-speed.md#where-the-labellers-time-goes).
+_last: tuple[tuple[tuple[int, ...], bytes], np.ndarray] | None = None
+_MEMO_SIZE = 4096
+
+
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
     """Rotation matrices ``(..., 3, 3)`` from unit quaternions ``(..., 4)`` (w, x, y, z)."""
+    global _last
     q = np.asarray(q, dtype=np.float64)
+    key = (q.shape, q.tobytes()) if q.size <= _MEMO_SIZE else None
+    last = _last
+    if key is not None and last is not None and last[0] == key:
+        return last[1].copy()
     w, x, y, z = np.moveaxis(q / np.linalg.norm(q, axis=-1, keepdims=True), -1, 0)
-    return np.stack(
+    out = np.stack(
         [
             np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
             np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
@@ -28,6 +40,9 @@ def quat_to_matrix(q: np.ndarray) -> np.ndarray:
         ],
         -2,
     )
+    if key is not None:
+        _last = (key, out.copy())  # a copy: the caller may write into what it is given
+    return out
 
 
 def matrix_to_quat(r: np.ndarray) -> np.ndarray:

@@ -58,3 +58,25 @@ def test_pose_matrix_batches():
     assert m.shape == (5, 4, 4)
     assert np.allclose(m[:, :3, 3], p)
     assert np.allclose(m[:, 3], [0, 0, 0, 1])
+
+
+def test_a_repeated_conversion_is_the_same_and_not_shared():
+    quat_to_matrix, random_quaternion = T.quat_to_matrix, T.random_quaternion
+    rng = np.random.default_rng(4)
+    q = random_quaternion(rng, 50)
+    first = quat_to_matrix(q)
+    first[:] = 0.0  # what a caller does with its result is its own
+    again = quat_to_matrix(q.copy())
+    assert np.array_equal(again, quat_to_matrix(q))
+    assert not np.any(np.all(again == 0.0, axis=(1, 2)))
+    # The same bits as a conversion never seen before (a fresh array of other quaternions
+    # in between, then the first again, and one too large to keep).
+    other = quat_to_matrix(random_quaternion(rng, 50))
+    assert not np.array_equal(other, again)
+    big = random_quaternion(rng, 5000)
+    assert np.array_equal(quat_to_matrix(big)[:50], quat_to_matrix(big[:50]))
+    assert np.array_equal(quat_to_matrix(q), again)
+    # A changed input is converted again, not answered from the last one.
+    q2 = q.copy()
+    q2[0] = [1.0, 0.0, 0.0, 0.0]
+    assert np.array_equal(quat_to_matrix(q2)[0], np.eye(3))
