@@ -74,6 +74,11 @@ def clear_worlds() -> None:
     TRIAL_WORLDS.clear()
 
 
+def _look_every(dt: float) -> int:
+    """Steps between looks at the contacts and limits in the lift and hold (about 10 ms)."""
+    return max(1, round(0.01 / dt))
+
+
 def lift_profile(height: float, duration: float, acceleration: float, t: float) -> float:
     """Height (m) at time ``t`` (s) of a lift of ``height`` (m) in ``duration`` (s): constant
     ``acceleration`` (m/s^2) up to a cruise speed and the same down to rest at the top (the
@@ -132,7 +137,7 @@ class TrialRig:
         self.at = (0.0, 0.0, 0.0)
         #: Lift and hold look at the finger limits and the contacts every `every` steps
         #: (about 10 ms; each look costs about a fifth of a step).
-        self.every = max(1, round(0.01 / dt))
+        self.every = _look_every(dt)
         self.lost = 0
         self.table_on = True
         #: Whether lift may decide a success (GraspTrialConfig.decide_in_lift); scene trials
@@ -368,7 +373,7 @@ class TrialRig:
         if cfg.lift_time_step is not None and cfg.lift_time_step != self.dt:
             # The lift and the hold at their own step (the hold reads self.dt and self.every).
             self.dt = float(cfg.lift_time_step)
-            self.every = max(1, round(0.01 / self.dt))
+            self.every = _look_every(self.dt)
             p.setPhysicsEngineParameter(fixedTimeStep=self.dt, physicsClientId=c)
         dt, every = self.dt, self.every
         gx, gy, gz = self.at
@@ -399,12 +404,11 @@ class TrialRig:
         """Whether the lift can decide a success at time ``t`` (s) (see
         GraspTrialConfig.decide_in_lift); called every `every` steps from decide_from on."""
         p, c, cfg, window = self.p, self.c, self.cfg, self.window
-        z = p.getBasePositionAndOrientation(self.obj, physicsClientId=c)[0][2]
-        if z - self.rest_com[2] < cfg.min_lift + cfg.decide_margin or self.lost or not (
+        pos, orn = p.getBasePositionAndOrientation(self.obj, physicsClientId=c)
+        if pos[2] - self.rest_com[2] < cfg.min_lift + cfg.decide_margin or self.lost or not (
                 self.grips(self.obj)):
             window.clear()
             return False
-        pos, orn = p.getBasePositionAndOrientation(self.obj, physicsClientId=c)
         palm = p.getLinkState(self.body, _PALM, physicsClientId=c)
         inv_pos, inv_orn = p.invertTransform(palm[4], palm[5])
         rel_pos, rel_orn = p.multiplyTransforms(inv_pos, inv_orn, pos, orn)
