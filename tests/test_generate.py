@@ -205,6 +205,22 @@ def test_other_settings_on_the_same_output_are_refused(catalogue, tmp_path):
         generate(catalogue, dataclasses.replace(TINY, per_class=2), tmp_path)
 
 
+def test_a_work_folder_made_by_other_code_is_refused(catalogue, tmp_path):
+    from grasp_bench.data.generate import CODE_MARKER, source_hash
+    from grasp_bench.errors import ConfigError
+
+    out, _ = generate(catalogue, TINY, tmp_path)
+    marker = out.with_name(out.name.replace(".h5", ".work")) / CODE_MARKER
+    assert marker.read_text() == source_hash()
+    generate(catalogue, TINY, tmp_path)  # the same code resumes
+    marker.write_text("0" * 64)
+    with pytest.raises(ConfigError, match=r"jobs made by other grasp_bench code \(source 000000"):
+        generate(catalogue, TINY, tmp_path)
+    marker.unlink()
+    with pytest.raises(ConfigError, match="none recorded"):
+        generate(catalogue, TINY, tmp_path)
+
+
 def test_schema_document_is_current():
     assert (ROOT / "docs" / "SCHEMA.md").read_text() == schema_markdown(), (
         "docs/SCHEMA.md is stale: run grasp-bench schema --out docs/SCHEMA.md")

@@ -15,6 +15,7 @@ for discarded captures, so nothing is rendered to be thrown away beyond that las
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import json
 import math
 import time
@@ -60,11 +61,31 @@ def objects_by_class(catalogue: Catalogue, cfg: GenerateConfig) -> dict[str, lis
     return {c: names for c, names in by.items() if names}
 
 
+#: The work folder's record of the code that made its jobs (source_hash).
+CODE_MARKER = "code.sha256"
+
+
+def source_hash() -> str:
+    """sha256 of the package's source (every ``.py`` and ``.toml`` under grasp_bench/, by
+    path): the code that makes a job's bytes. A work folder records it, so that jobs made by
+    other code are never mixed into one file (docs/stages/data.md#resumable)."""
+    root = Path(__file__).resolve().parents[1]
+    h = hashlib.sha256()
+    for f in sorted(q for q in root.rglob("*") if q.suffix in (".py", ".toml")
+                    and "__pycache__" not in q.parts):
+        h.update(f"{f.relative_to(root).as_posix()}|{f.stat().st_size}|".encode())
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
 def check_work(work: Path, config_json: str) -> None:
-    """Refuse to resume a work folder made with other settings, naming the differences."""
+    """Refuse to resume a work folder made with other settings, naming the differences, or
+    made by other code (its jobs could hold other bytes than this code makes)."""
     marker = work / "config.json"
+    code = work / CODE_MARKER
     if not marker.exists():
         work.mkdir(parents=True, exist_ok=True)
+        write_atomic(code, source_hash())
         write_atomic(marker, config_json)
         return
     try:
@@ -78,6 +99,22 @@ def check_work(work: Path, config_json: str) -> None:
         raise ConfigError(f"{work} was started with other settings ({', '.join(diffs[:6])}"
                           f"{' ...' if len(diffs) > 6 else ''}); use the same settings to "
                           "resume, or another --out-dir")
+    _check_code(work, code)
+
+
+def _check_code(work: Path, code: Path) -> None:
+    """Refuse a work folder whose jobs another version of grasp_bench's source made."""
+    try:
+        made_by = code.read_text().strip()
+    except OSError:
+        made_by = "none recorded"
+    here = source_hash()
+    if made_by != here:
+        shown = made_by[:12] if len(made_by) == 64 else made_by
+        raise ConfigError(f"{work} holds jobs made by other grasp_bench code (source {shown}, "
+                          f"this code {here[:12]}), whose bytes may differ from this code's; "
+                          "delete the folder to make them again, or resume with the code that "
+                          "started it")
 
 
 def _diff(a: Any, b: Any, where: str = "") -> Iterable[str]:
