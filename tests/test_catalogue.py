@@ -140,3 +140,23 @@ def test_every_object_settles_when_dropped(catalogue):
         if not (r.settled and r.rest_time <= 2.0 and r.min_z > -0.002 and abs(low) < 0.001):
             failures.append((e.name, r.settled, r.rest_time, r.min_z, low))
     assert failures == []
+
+
+def test_a_mesh_is_read_once_handed_out_as_a_copy_and_read_again_when_its_file_changes(
+        catalogue, tmp_path):
+    import shutil
+
+    from grasp_bench.objects.catalogue import Catalogue
+
+    root = tmp_path / "cat"
+    shutil.copytree(catalogue.root, root)
+    cat = Catalogue.load(root)
+    name = catalogue.entries[0].name
+    first = cat.mesh(name)
+    first.apply_translation([1.0, 0.0, 0.0])  # a caller's change stays its own
+    again = cat.mesh(name)
+    assert np.array_equal(again.vertices, catalogue.mesh(name).vertices)
+    assert np.array_equal(cat.hull_vertices(name), catalogue.mesh(name).convex_hull.vertices)
+    other = catalogue.entries[1].name
+    shutil.copy(cat.mesh_path(other), cat.mesh_path(name))  # the file changes under it
+    assert np.array_equal(cat.mesh(name).vertices, catalogue.mesh(other).vertices)

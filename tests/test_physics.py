@@ -95,6 +95,10 @@ def test_a_drop_in_the_kept_world_is_the_drop_in_a_fresh_one(catalogue, monkeypa
     physics.clear_drop_worlds()
     monkeypatch.setattr(physics.DROP_WORLDS, "reset_every", 3)  # resets among the kept drops too
     assert [drop(case) for case in cases] == fresh
+    # Without the depth (as captures drop), the same rest and the same pose, bit for bit.
+    for case, want in zip(cases[:4], fresh, strict=False):
+        r = physics.drop_object(catalogue, *case, stop_at_rest=True, depth=False)
+        assert (r.final_pose.tobytes(), r.rest_time) == want[:2] and np.isnan(r.min_z)
 
 
 @pytest.fixture(scope="module")

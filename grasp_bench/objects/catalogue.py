@@ -150,6 +150,8 @@ class Catalogue:
         self.entries = tuple(entries)
         self.meta = dict(meta)
         self._by_name = {e.name: e for e in self.entries}
+        #: Loaded meshes by name, with the file's (mtime, size) they were read at.
+        self._meshes: dict[str, tuple[tuple[int, int], trimesh.Trimesh]] = {}
 
     @classmethod
     def load(cls, root: str | Path | None = None) -> Catalogue:
@@ -202,12 +204,35 @@ class Catalogue:
         return self.root / "collision" / f"{self.entry(name).name}.obj"
 
     def mesh(self, name: str) -> trimesh.Trimesh:
-        """The true mesh of object ``name`` (object frame, metres)."""
+        """The true mesh of object ``name`` (object frame, metres): a copy of the one read
+        once per catalogue (read again when the file changes), as a capture asks for it
+        three times and reading it cost 4 ms against 1 ms for a copy."""
+        return self._held(name).copy()
+
+    def hull_vertices(self, name: str) -> np.ndarray:
+        """The vertices (n, 3) of the convex hull of ``name``'s true mesh (object frame),
+        computed once per mesh read."""
+        return np.array(self._held(name).convex_hull.vertices, dtype=np.float64)
+
+    def _held(self, name: str) -> trimesh.Trimesh:
+        """The mesh read once (never handed out: callers get copies)."""
+        path = self.mesh_path(name)
+        try:
+            st = path.stat()
+        except OSError:
+            raise ConfigError(f"{path}: mesh file missing from the catalogue") from None
+        stamp = (st.st_mtime_ns, st.st_size)
+        held = self._meshes.get(name)
+        if held is None or held[0] != stamp:
+            held = self._meshes[name] = (stamp, self._read_mesh(path))
+        return held[1]
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {**self.__dict__, "_meshes": {}}  # a pickled catalogue reads its meshes anew
+
+    def _read_mesh(self, path: Path) -> trimesh.Trimesh:
         import trimesh
 
-        path = self.mesh_path(name)
-        if not path.exists():
-            raise ConfigError(f"{path}: mesh file missing from the catalogue")
         try:
             mesh = trimesh.load(str(path), force="mesh", process=False)
         except Exception as exc:  # trimesh raises many types for corrupt files
@@ -220,9 +245,9 @@ class Catalogue:
     def posed_mesh(self, name: str, pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The true mesh of ``name`` moved to ``pose`` (4, 4): (vertices (n, 3) float64 world
         frame, faces (m, 3))."""
-        mesh = self.mesh(name)
+        mesh = self._held(name)
         v = np.asarray(mesh.vertices, dtype=np.float64) @ pose[:3, :3].T + pose[:3, 3]
-        return v, np.asarray(mesh.faces)
+        return v, np.array(mesh.faces)
 
     def verify(self) -> list[str]:
         """Check every file against its manifest sha256; return one line per mismatch."""

@@ -7,6 +7,7 @@ and pybullet is deterministic for a given start.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -83,7 +84,7 @@ def place_object(catalogue: Catalogue, name: str, cfg: SceneConfig, rng: np.rand
     q = random_quaternion(rng)
     xy = np.array([rng.uniform(*cfg.spawn_x), rng.uniform(*cfg.spawn_y) + radius])
     result = drop_object(catalogue, name, xy, q, height=cfg.drop_height,
-                         duration=cfg.settle_time, stop_at_rest=True)
+                         duration=cfg.settle_time, stop_at_rest=True, depth=False)
     return Placement(name, result.final_pose, q, xy, result.settled, result.rest_time)
 
 
@@ -105,20 +106,26 @@ def static_meshes(cfg: SceneConfig) -> list[tuple[np.ndarray, np.ndarray]]:
     """What stands on the table besides the object: the basket (an open box), if configured,
     as (vertices, faces) in the world frame. The table itself is a plane (SceneConfig
     table_x, table_y), which camera.render_depth intersects analytically."""
-    out: list[tuple[np.ndarray, np.ndarray]] = []
-    if cfg.basket:
-        import trimesh
+    if not cfg.basket:
+        return []
+    v, f = _basket(tuple(cfg.basket_centre), tuple(cfg.basket_size), cfg.basket_wall)
+    return [(v.copy(), f.copy())]
 
-        cx, cy = cfg.basket_centre
-        sx, sy, sz = cfg.basket_size
-        w = cfg.basket_wall
-        outer = trimesh.creation.box(extents=(sx, sy, sz))
-        inner = trimesh.creation.box(extents=(sx - 2 * w, sy - 2 * w, sz))
-        inner.apply_translation((0.0, 0.0, w))
-        basket = outer.difference(inner, engine="manifold")
-        basket.apply_translation((cx, cy, sz / 2.0))
-        out.append((np.asarray(basket.vertices), np.asarray(basket.faces)))
-    return out
+
+@functools.lru_cache(maxsize=8)
+def _basket(centre: tuple[float, ...], size: tuple[float, ...], wall: float
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """The basket's mesh, made once per shape (a boolean difference, 6 ms a capture)."""
+    import trimesh
+
+    cx, cy = centre
+    sx, sy, sz = size
+    outer = trimesh.creation.box(extents=(sx, sy, sz))
+    inner = trimesh.creation.box(extents=(sx - 2 * wall, sy - 2 * wall, sz))
+    inner.apply_translation((0.0, 0.0, wall))
+    basket = outer.difference(inner, engine="manifold")
+    basket.apply_translation((cx, cy, sz / 2.0))
+    return np.asarray(basket.vertices), np.asarray(basket.faces)
 
 
 def posed_mesh(catalogue: Catalogue, name: str, pose: np.ndarray

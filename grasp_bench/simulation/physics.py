@@ -343,7 +343,7 @@ class DropResult:
 
 def drop_object(catalogue: Catalogue, name: str, xy: np.ndarray, quaternion: np.ndarray, *,
                 height: float = 0.02, duration: float = 2.0, stop_at_rest: bool = False,
-                time_step: float = TIME_STEP) -> DropResult:
+                time_step: float = TIME_STEP, depth: bool = True) -> DropResult:
     """Drop object ``name`` in orientation ``quaternion`` (w, x, y, z) above the table point
     ``xy`` (metres, world frame), its lowest point ``height`` metres above the table, and
     simulate up to ``duration`` seconds.
@@ -351,11 +351,12 @@ def drop_object(catalogue: Catalogue, name: str, xy: np.ndarray, quaternion: np.
     Records when it came to rest (speeds below REST_LINEAR and REST_ANGULAR for REST_HOLD
     seconds, and never moving again) and how deep any true-mesh vertex went below z = 0. With
     ``stop_at_rest`` the simulation ends as soon as the object is at rest (for scenes).
+    ``depth=False`` skips the depth (``min_z`` is then nan), which captures do not use.
     """
     entry = catalogue.entry(name)
     mesh = catalogue.mesh(name)
     rot = quat_to_matrix(quaternion)
-    hull_v = np.asarray(mesh.convex_hull.vertices, dtype=np.float64)
+    hull_v = catalogue.hull_vertices(name)
     lowest = float((hull_v @ rot.T)[:, 2].min())
     position = np.array([float(xy[0]), float(xy[1]), height - lowest])
     steps = round(duration / time_step)
@@ -374,11 +375,12 @@ def drop_object(catalogue: Catalogue, name: str, xy: np.ndarray, quaternion: np.
     rest_step = None
     for i in range(steps):
         p.stepSimulation(physicsClientId=client)
-        (_, _, pz), (qx, qy, qz, qw) = p.getBasePositionAndOrientation(
-            body, physicsClientId=client)
-        z_row = np.array([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw),
-                          1 - 2 * (qx * qx + qy * qy)])
-        min_z = min(min_z, pz + float((hull_com @ z_row).min()))
+        if depth:
+            (_, _, pz), (qx, qy, qz, qw) = p.getBasePositionAndOrientation(
+                body, physicsClientId=client)
+            z_row = np.array([2 * (qx * qz - qy * qw), 2 * (qy * qz + qx * qw),
+                              1 - 2 * (qx * qx + qy * qy)])
+            min_z = min(min_z, pz + float((hull_com @ z_row).min()))
         (vx, vy, vz), (wx, wy, wz) = p.getBaseVelocity(body, physicsClientId=client)
         lin = math.sqrt(vx * vx + vy * vy + vz * vz)
         ang = math.sqrt(wx * wx + wy * wy + wz * wz)
@@ -394,7 +396,7 @@ def drop_object(catalogue: Catalogue, name: str, xy: np.ndarray, quaternion: np.
     final = sim.object_pose(body)
     settled = rest_step is not None
     rest_time = (rest_step + 1) * time_step if rest_step is not None else float("inf")
-    return DropResult(name, settled, rest_time, float(min_z), final)
+    return DropResult(name, settled, rest_time, float(min_z) if depth else math.nan, final)
 
 
 def drop_test(catalogue: Catalogue, name: str, rng: np.random.Generator, *,
