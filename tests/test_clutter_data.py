@@ -189,3 +189,21 @@ def test_a_discarded_scene_is_replaced_by_the_next_of_its_split(catalogue, tmp_p
     rows = [(s.decode(), k.decode(), int(i)) for s, k, i in
             zip(sc["split"], sc["kind"], sc["scene_index"], strict=True)]
     assert rows == [("train", "packed", 0), ("test", "pile", 1)]
+
+
+@pytest.mark.heavy
+def test_a_scene_job_gives_its_bytes_whatever_its_worker_ran_before(catalogue):
+    """`clutter`'s test/packed scene 57 once came out with another robust fraction after
+    scene 56 in the same worker (a kept trial world's history): every job now starts from
+    reset worlds (data/runner)."""
+    from grasp_bench.data.scene_jobs import make_scene
+    from grasp_bench.data.scene_recipe import resolve_scenes
+    from grasp_bench.simulation.rig import clear_worlds
+
+    res = resolve_scenes(load_scene_generate_config("clutter"))
+    clear_worlds()
+    alone = make_scene(catalogue, res, "test", "packed", 57)
+    after = Runner().map(lambda index: make_scene(catalogue, res, "test", "packed", index),
+                         [56, 57], "scenes")[1]
+    for key in ("robust", "physics", "poses", "points"):
+        assert np.asarray(after[key]).tobytes() == np.asarray(alone[key]).tobytes(), key

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 import trimesh
@@ -95,6 +97,12 @@ def test_a_drop_in_the_kept_world_is_the_drop_in_a_fresh_one(catalogue, monkeypa
     physics.clear_drop_worlds()
     monkeypatch.setattr(physics.DROP_WORLDS, "reset_every", 3)  # resets among the kept drops too
     assert [drop(case) for case in cases] == fresh
+    key = (os.getpid(), physics.TIME_STEP)
+    sim = physics.DROP_WORLDS._worlds[key]
+    assert sim.p.getNumBodies(physicsClientId=sim.client) == 2  # the last drop's object
+    physics.reset_kept_worlds()  # what every job starts from (data/runner)
+    assert sim.p.getNumBodies(physicsClientId=sim.client) == 1  # the table alone
+    assert physics.DROP_WORLDS._uses[key] == 0  # its resets counted anew
     # Without the depth (as captures drop), the same rest and the same pose, bit for bit.
     for case, want in zip(cases[:4], fresh, strict=False):
         r = physics.drop_object(catalogue, *case, stop_at_rest=True, depth=False)

@@ -14,15 +14,19 @@ if TYPE_CHECKING:
 
 class _Pinned:
     """A job that first checks numpy runs its machine-independent loops where it runs (in
-    this process, a local worker or a Dask worker on another machine)."""
+    this process, a local worker or a Dask worker on another machine), and starts from
+    fresh physics worlds: its bytes then depend on the job alone, not on the jobs its
+    worker ran before (physics.reset_kept_worlds)."""
 
     def __init__(self, fn: Callable[[Any], Any]):
         self.fn = fn
 
     def __call__(self, job: Any) -> Any:
         from grasp_bench.determinism import require_pinned
+        from grasp_bench.simulation.physics import reset_kept_worlds
 
         require_pinned()
+        reset_kept_worlds()
         return self.fn(job)
 
 

@@ -159,7 +159,7 @@ def _pile(sim: Simulator, catalogue: Catalogue, names: list[str], cfg: ClutterCo
         q = random_quaternion(rng)
         rot = quat_to_matrix(q)
         # Keep the object's footprint inside the box where it can.
-        hull = np.asarray(catalogue.mesh(name).convex_hull.vertices) @ rot.T
+        hull = catalogue.hull_vertices(name) @ rot.T
         reach = np.maximum(cfg.box_size / 2.0 - (hull[:, :2].max(0) - hull[:, :2].min(0)) / 2.0,
                            0.0)
         xy = np.array([cx, cy]) + rng.uniform(-1.0, 1.0, 2) * reach
@@ -214,7 +214,7 @@ def _packed(sim: Simulator, catalogue: Catalogue, names: list[str], cfg: Clutter
             turn = np.array([[math.cos(yaw), -math.sin(yaw), 0.0],
                              [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
             rot = turn @ rest[:3, :3]
-            hull = np.asarray(catalogue.mesh(name).convex_hull.vertices) @ rot.T
+            hull = catalogue.hull_vertices(name) @ rot.T
             span_lo, span_hi = hull[:, :2].min(0), hull[:, :2].max(0)
             # The whole footprint inside the workspace (where it fits at all).
             x0, x1 = lo - span_lo, hi - span_hi

@@ -288,6 +288,7 @@ class KeptWorlds:
         self.reset_every = reset_every
         self._worlds: dict[tuple[int, float], Simulator] = {}
         self._uses: dict[tuple[int, float], int] = {}
+        _KEPT.append(self)
 
     def get(self, time_step: float, solver_iterations: int | None = None) -> Simulator:
         """This process's world for ``time_step``, emptied (``solver_iterations`` set when
@@ -310,6 +311,28 @@ class KeptWorlds:
         for sim in self._worlds.values():
             sim.close()
         self._worlds.clear()
+
+    def reset_all(self) -> None:
+        """Reset this process's used worlds (Simulator.reset) and their use counts, so that
+        what runs next gives what it gives in a fresh process."""
+        for key, sim in self._worlds.items():
+            if self._uses.get(key) and sim.client >= 0 and sim.p.isConnected(sim.client):
+                sim.reset()
+                self._uses[key] = 0
+
+
+#: Every KeptWorlds of this process (reset_kept_worlds).
+_KEPT: list[KeptWorlds] = []
+
+
+def reset_kept_worlds() -> None:
+    """Reset every kept world of this process: a job then runs as in a fresh process,
+    whatever ran in the process before it. A scene trial of a kept world once depended on
+    the trials run before it in that worker (1 of 7,000 robust fractions of ``clutter``),
+    so a job's bytes depended on how the jobs were spread over the workers
+    (docs/measurements/2026-12-25-speed.md#the-clutter-hash)."""
+    for kept in _KEPT:
+        kept.reset_all()
 
 
 #: The drop worlds: kept, as connecting, setting up and disconnecting a world cost 25 ms of
