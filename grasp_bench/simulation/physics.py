@@ -146,9 +146,9 @@ class Simulator:
         """Remove every body but the table, the newest first.
 
         Removing in reverse order of creation leaves Bullet's arrays of objects as they were
-        before the bodies came, so what runs next does not depend on them (test_physics
-        checks trials bit for bit against fresh worlds). The collision shapes stay for the
-        next bodies (collision_shape, box_shape).
+        before the bodies came, so what runs next nearly always does not depend on them
+        (test_physics checks trials bit for bit against fresh worlds; see KeptWorlds). The
+        collision shapes stay for the next bodies (collision_shape, box_shape).
         """
         p, c = self.p, self.client
         bodies = [p.getBodyUniqueId(i, physicsClientId=c)
@@ -281,8 +281,10 @@ class Simulator:
 class KeptWorlds:
     """Worlds kept one per process and time step, each emptied of the last use's bodies
     (Simulator.remove_bodies) and reset every ``reset_every`` uses (Simulator.reset, which
-    also drops the collision shapes that pile up): what runs in one gives the bits it gives
-    in a fresh world (test_physics checks drops and trials so)."""
+    also drops the collision shapes that pile up). What runs in one nearly always gives the
+    bits it gives in a fresh world (test_physics checks drops and trials so), not always (a
+    scene trial once did not), so every job starts from reset worlds
+    (reset_kept_worlds)."""
 
     def __init__(self, reset_every: int):
         self.reset_every = reset_every
