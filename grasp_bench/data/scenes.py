@@ -245,6 +245,7 @@ def verify_scenes(catalogue: Catalogue, path: str | Path, samples: int, seed: in
     from grasp_bench.data.scene_jobs import make_scene
     from grasp_bench.data.scene_recipe import scene_resolved_from_json
     from grasp_bench.logs import progress
+    from grasp_bench.simulation.physics import reset_kept_worlds
 
     arrays, attrs = read_scenes(path, verify=True)
     sc, so, gr = arrays["scenes"], arrays["scene_objects"], arrays["grasps"]
@@ -255,6 +256,7 @@ def verify_scenes(catalogue: Catalogue, path: str | Path, samples: int, seed: in
     for r in progress(rows, desc="verify"):
         split, kind, index = sc["split"][r].decode(), sc["kind"][r].decode(), int(
             sc["scene_index"][r])
+        reset_kept_worlds()  # as the runner starts every job
         job = make_scene(catalogue, res, split, kind, index)
         bad = [f for f, k in (("points", "points"), ("normals", "normals"),
                               ("instance", "instance"), ("camera_pose", "camera_pose"))

@@ -11,6 +11,7 @@ import numpy as np
 from grasp_bench.data.assemble import labels_kept
 from grasp_bench.data.jobs import capture_job, job_file, job_id, label_job, load_job
 from grasp_bench.logs import progress
+from grasp_bench.simulation.physics import reset_kept_worlds
 
 if TYPE_CHECKING:
     from grasp_bench.objects.catalogue import Catalogue
@@ -38,6 +39,7 @@ def verify(catalogue: Catalogue, path: str | Path, samples: int, seed: int = 0
         for r in progress(rows, desc="verify"):
             name, index = names[cl["object_id"][r]], int(cl["capture_index"][r])
             jid = job_id(name, index)
+            reset_kept_worlds()  # as the runner starts every job
             capture_job((*base, jid))
             c = load_job(job_file(work, "capture", name, index))
             bad = [f for f, k in (("points", "points"), ("normals", "normals"),
@@ -47,6 +49,7 @@ def verify(catalogue: Catalogue, path: str | Path, samples: int, seed: int = 0
             if bool(c["filled"]) != bool(cl["filled"][r]):
                 bad.append("filled")
             if cl["grasping"][r] and not bad:
+                reset_kept_worlds()
                 label_job((*base, jid))
                 lab = load_job(job_file(work, "label", name, index))
                 s, n = int(cl["grasp_offset"][r]), int(cl["grasp_count"][r])

@@ -71,7 +71,9 @@ def why_ungraspable(vertices: np.ndarray, stroke: float) -> str:
 def _object_trials(args: tuple[Any, ...]) -> tuple[list[Trial], dict[str, Any]]:
     """Label one capture of one object and execute a sample of its grasps (one worker)."""
     from grasp_bench.objects.catalogue import Catalogue
+    from grasp_bench.simulation.physics import reset_kept_worlds
 
+    reset_kept_worlds()  # the same trials whichever objects this worker did before
     cat_dir, name, capture_cfg, anneal_cfg, master_seed, top, spread = args
     cat = Catalogue.load(cat_dir)
     entry = cat.entry(name)
