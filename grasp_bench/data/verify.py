@@ -49,7 +49,6 @@ def verify(catalogue: Catalogue, path: str | Path, samples: int, seed: int = 0
             if bool(c["filled"]) != bool(cl["filled"][r]):
                 bad.append("filled")
             if cl["grasping"][r] and not bad:
-                reset_kept_worlds()
                 label_job((*base, jid))
                 lab = load_job(job_file(work, "label", name, index))
                 s, n = int(cl["grasp_offset"][r]), int(cl["grasp_count"][r])

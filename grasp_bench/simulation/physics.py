@@ -330,7 +330,7 @@ _KEPT: list[KeptWorlds] = []
 def reset_kept_worlds() -> None:
     """Reset every kept world of this process: a job then runs as in a fresh process,
     whatever ran in the process before it. A scene trial of a kept world once depended on
-    the trials run before it in that worker (1 of 7,000 robust fractions of ``clutter``),
+    the trials run before it in that worker (1 of 1,846 robust fractions of ``clutter``),
     so a job's bytes depended on how the jobs were spread over the workers
     (docs/measurements/2026-12-25-speed.md#the-clutter-hash)."""
     for kept in _KEPT:
