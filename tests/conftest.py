@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping
 from pathlib import Path
 
 import grasp_bench  # noqa: F401  (first: it pins numpy's loops before numpy is imported)
@@ -95,13 +96,53 @@ def clutter_tiny_dataset(catalogue, tmp_path_factory):
         catalogue, load_scene_generate_config("clutter-tiny"), out)))
 
 
+class _Runs(Mapping):
+    """Each tiny baseline trained on `tiny` the first time a test asks for it, once a run
+    (once_a_run), and predicted on its train split: ``runs[model]`` is its run record
+    (checkpoint, predictions, accuracies). A model no test of the run asks for is not
+    trained (the default suite asks for graspcaps; -m heavy for the other two)."""
+
+    def __init__(self, dataset: Path, tmp_path_factory: pytest.TempPathFactory, preset: str):
+        self.dataset, self.factory, self.preset = dataset, tmp_path_factory, preset
+        self.made: dict[str, dict] = {}
+
+    def __getitem__(self, model: str) -> dict:
+        if model not in self.made:
+            from baselines.graspcaps.train import run
+
+            self.made[model] = once_a_run(
+                self.factory, f"runs-{Path(self.preset).stem}-{model}",
+                lambda out: run(model, self.preset, self.dataset, out, split="train"))
+        return self.made[model]
+
+    def __iter__(self):
+        return iter(MODELS_TRAINED)
+
+    def __len__(self) -> int:
+        return len(MODELS_TRAINED)
+
+
+MODELS_TRAINED = ("graspcaps", "ablated", "graspcaps-pointwise")
+
+
 @pytest.fixture(scope="session")
 def trained(tiny_dataset, tmp_path_factory):
-    """The tiny baselines trained once on `tiny` and predicted on its train split: each
-    model's run record (checkpoint, predictions, accuracies)."""
-    from baselines.graspcaps.train import run
+    """The tiny baselines of the `tiny` preset, each trained when first asked for (_Runs)."""
+    return _Runs(tiny_dataset[0], tmp_path_factory, "tiny")
 
-    path, _ = tiny_dataset
-    return once_a_run(tmp_path_factory, "runs", lambda out: {
-        m: run(m, "tiny", path, out, split="train")
-        for m in ("graspcaps", "ablated", "graspcaps-pointwise")})
+
+@pytest.fixture(scope="session")
+def briefly_trained(tiny_dataset, tmp_path_factory):
+    """The tiny baselines trained for two epochs and one (the `tiny` preset otherwise): real
+    checkpoints and predictions for the tests that read them but not how well they learnt."""
+    import re
+
+    from baselines.graspcaps.config import PRESETS
+
+    text = (PRESETS / "tiny.toml").read_text()
+    for key, value in (("stage1_epochs", 2), ("stage2_epochs", 1)):
+        text, n = re.subn(rf"^{key} = \d+$", f"{key} = {value}", text, flags=re.M)
+        assert n == 1, key
+    preset = tmp_path_factory.mktemp("brief-preset") / "brief.toml"
+    preset.write_text(text)
+    return _Runs(tiny_dataset[0], tmp_path_factory, str(preset))

@@ -41,7 +41,8 @@ def test_rotation_loss_treats_the_flipped_grasp_as_equal():
     assert (symmetric_rotation_loss(torch.roll(q, 1, 0), q) > 0).any()
 
 
-@pytest.mark.parametrize("model", ["graspcaps", "ablated", "graspcaps-pointwise"])
+@pytest.mark.parametrize("model", ["graspcaps", *(pytest.param(m, marks=pytest.mark.heavy)
+                                                 for m in ("ablated", "graspcaps-pointwise"))])
 def test_tiny_training_learns_and_predicts(trained, tiny_dataset, model):
     r = trained[model]
     losses = r["stage1_loss"]
@@ -74,9 +75,9 @@ def test_tiny_training_learns_and_predicts(trained, tiny_dataset, model):
 
 def test_checkpoint_reloads_and_refuses_another_dataset(trained, tiny_dataset, tmp_path):
     path, _ = tiny_dataset
-    ckpt = trained["ablated"]["checkpoint"]
-    again = run("ablated", "tiny", path, tmp_path, checkpoint=ckpt, split="train")
-    assert again["classification_accuracy"] == trained["ablated"]["classification_accuracy"]
+    ckpt = trained["graspcaps"]["checkpoint"]
+    again = run("graspcaps", "tiny", path, tmp_path, checkpoint=ckpt, split="train")
+    assert again["classification_accuracy"] == trained["graspcaps"]["classification_accuracy"]
     arrays, attrs = read(path)
     arrays["clouds"]["points"][0, 0, 0] += 0.001  # another dataset version
     other = write(tmp_path / "other.h5", arrays, {k: v for k, v in attrs.items()
@@ -87,7 +88,8 @@ def test_checkpoint_reloads_and_refuses_another_dataset(trained, tiny_dataset, t
     assert meta["dataset_content_hash"] == attrs["content_hash"]
 
 
-def test_a_file_that_is_not_a_checkpoint_is_one_line(trained, tiny_dataset, tmp_path):
+def test_a_file_that_is_not_a_checkpoint_is_one_line(trained, briefly_trained, tiny_dataset,
+                                                      tmp_path):
     """Garbage, an empty file, a pickle of something else, a torch file without our metadata
     and a checkpoint whose network settings this version lacks: each refused in one line,
     exit 2, naming what the file is not."""
@@ -102,30 +104,30 @@ def test_a_file_that_is_not_a_checkpoint_is_one_line(trained, tiny_dataset, tmp_
     for name, data in cases.items():
         (tmp_path / name).write_bytes(data)
     torch.save({"weights": torch.zeros(3)}, tmp_path / "other.pt")
-    blob = torch.load(trained["ablated"]["checkpoint"], weights_only=True)
+    blob = torch.load(trained["graspcaps"]["checkpoint"], weights_only=True)
     blob["meta"]["net"]["wings"] = 2
     torch.save(blob, tmp_path / "future.pt")
     # Odd network settings, and a weight that is not a number: refused before predicting.
     for name, change in (("k0.pt", {"k": 0}), ("keight.pt", {"k": "eight"}),
                          ("heads.pt", {"head_hidden": [64]})):
-        odd = torch.load(trained["ablated"]["checkpoint"], weights_only=True)
+        odd = torch.load(trained["graspcaps"]["checkpoint"], weights_only=True)
         odd["meta"]["net"].update(change)
         torch.save(odd, tmp_path / name)
-    nan = torch.load(trained["ablated"]["checkpoint"], weights_only=True)
+    nan = torch.load(trained["graspcaps"]["checkpoint"], weights_only=True)
     first = next(k for k, v in nan["state_dict"].items() if v.is_floating_point())
     nan["state_dict"][first] = torch.full_like(nan["state_dict"][first], float("nan"))
     torch.save(nan, tmp_path / "nan.pt")
     import shutil
 
-    shutil.copyfile(trained["graspcaps"]["checkpoint"], tmp_path / "graspcaps.pt")
+    shutil.copyfile(briefly_trained["graspcaps-pointwise"]["checkpoint"], tmp_path / "pointwise.pt")
     expect = {"garbage.pt": "not a checkpoint", "empty.pt": "not a checkpoint",
               "list.pt": "not a checkpoint", "other.pt": "not a grasp_bench checkpoint",
               "future.pt": "network settings", "/dev/null": "not a checkpoint",
               "k0.pt": "setting k = 0", "keight.pt": "setting k = 'eight'",
               "heads.pt": "head_hidden", "nan.pt": "NaN or infinity",
-              "graspcaps.pt": "holds graspcaps, not ablated"}
+              "pointwise.pt": "holds graspcaps-pointwise, not graspcaps"}
     for name, text in expect.items():
-        r = CliRunner().invoke(main, ["baseline", "ablated", "--dataset",
+        r = CliRunner().invoke(main, ["baseline", "graspcaps", "--dataset",
                                       str(tiny_dataset[0]), "--checkpoint",
                                       str(tmp_path / name), "--out-dir", str(tmp_path / "o")])
         assert r.exit_code == 2, (name, r.output)
@@ -166,13 +168,13 @@ def test_pointwise_heads_follow_the_points_and_the_thesis_heads_do_not(capsules)
         assert a["offset"].shape == (2, 64) and a["quaternion"].shape == (2, 64, 4)
 
 
-def test_predicted_grasps_are_placed_by_the_predicted_offset(trained, tiny_dataset):
+def test_predicted_grasps_are_placed_by_the_predicted_offset(briefly_trained, tiny_dataset):
     """position = point - offset * approach, then centred across the closing axis (the
     selection): each grasp centre lies in the plane of its approach and closing axes through
     the cloud point it was predicted at (found by its quaternion among the per-point ones)."""
     from grasp_bench.transforms import quat_to_matrix
 
-    arrays, _ = read_predictions(trained["graspcaps-pointwise"]["predictions"])
+    arrays, _ = read_predictions(briefly_trained["graspcaps-pointwise"]["predictions"])
     data, _ = read(tiny_dataset[0])
     g, rows = arrays["grasps"], arrays["clouds"]
     frames = quat_to_matrix(g["quaternion"].astype(np.float64))
@@ -322,15 +324,15 @@ def test_the_centre_preference_reorders_toward_the_centroid_and_is_off_by_defaul
     assert all(load_preset(n).centre_weight == 0 for n in ("tiny", "cpu-small", "cpu", "thesis"))
 
 
-def test_select_replaces_only_selection_settings_with_one_line_errors(trained, tiny_dataset,
-                                                                      tmp_path):
+def test_select_replaces_only_selection_settings_with_one_line_errors(briefly_trained,
+                                                                      tiny_dataset, tmp_path):
     from click.testing import CliRunner
 
     from grasp_bench.cli import main
 
-    ckpt = trained["graspcaps-pointwise"]["checkpoint"]
+    ckpt = briefly_trained["graspcaps-pointwise"]["checkpoint"]
     base = ["baseline", "graspcaps-pointwise", "--dataset", str(tiny_dataset[0]), "--checkpoint",
-            ckpt, "--out-dir", str(tmp_path), "--split", "train"]
+            ckpt, "--out-dir", str(tmp_path), "--split", "test"]
     for bad, says in ((["--select", "lr=0.1"], "not a selection setting"),
                       (["--select", "centre_weight=much"], "expected float in 0..100"),
                       (["--select", "top_k=0"], "expected int in 1..100000"),

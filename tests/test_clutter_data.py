@@ -35,6 +35,7 @@ def clutter_tiny(clutter_tiny_dataset):
     return clutter_tiny_dataset
 
 
+@pytest.mark.heavy
 def test_same_hash_with_one_and_two_workers_and_on_dask(catalogue, clutter_tiny, tmp_path):
     from distributed import Client, LocalCluster
 

@@ -195,24 +195,33 @@ def test_verify_finds_exactly_the_changed_sample(catalogue, tiny, tmp_path):
     assert len(r["mismatches"]) == 1 and r["mismatches"][next(iter(r["mismatches"]))] == ["points"]
 
 
-def test_other_settings_on_the_same_output_are_refused(catalogue, tmp_path):
+def _finished_tiny(tiny, folder: Path) -> Path:
+    """The shared `tiny` generation (dataset and work folder) copied into ``folder``: a
+    finished generation there, as if `generate` had made it; returns the dataset's path."""
+    path = tiny[0]
+    work = path.with_name(path.name.replace(".h5", ".work"))
+    shutil.copytree(work, folder / work.name)
+    return Path(shutil.copy(path, folder / path.name))
+
+
+def test_other_settings_on_the_same_output_are_refused(catalogue, tiny, tmp_path):
     import dataclasses
 
     from grasp_bench.errors import ConfigError
 
-    generate(catalogue, TINY, tmp_path)
+    _finished_tiny(tiny, tmp_path)
     with pytest.raises(ConfigError, match="per_class"):
         generate(catalogue, dataclasses.replace(TINY, per_class=2), tmp_path)
 
 
-def test_a_work_folder_made_by_other_code_is_refused(catalogue, tmp_path):
+def test_a_work_folder_made_by_other_code_is_refused(catalogue, tiny, tmp_path):
     from grasp_bench.data.generate import CODE_MARKER, source_hash
     from grasp_bench.errors import ConfigError
 
-    out, _ = generate(catalogue, TINY, tmp_path)
+    out = _finished_tiny(tiny, tmp_path)
     marker = out.with_name(out.name.replace(".h5", ".work")) / CODE_MARKER
     assert marker.read_text() == source_hash()
-    generate(catalogue, TINY, tmp_path)  # the same code resumes
+    assert _hash(generate(catalogue, TINY, tmp_path)[0]) == _hash(tiny[0])  # the same code resumes
     marker.write_text("0" * 64)
     with pytest.raises(ConfigError, match=r"jobs made by other grasp_bench code \(source 000000"):
         generate(catalogue, TINY, tmp_path)
