@@ -11,8 +11,10 @@ default one was measured against) on the same sample and reports both success ra
 0.1 degree away (trial_stability.neighbours, seeded by the grasp's place in the sample) and
 reports the share whose outcome none of them changes. ``--decide`` times the trial with
 ``decide_in_lift`` (a success decided in the lift, off by default), ``--lift-step S`` with the
-lift and hold at S-second steps; either also runs the default trial and reports its figures
-beside (``default_*``) and how many of the sample's outcomes the variant leaves as its.
+lift and hold at S-second steps, ``--set KEY=VALUE`` (repeatable) with any other
+GraspTrialConfig setting (a JSON value: ``--set lift_time=1.2 --set decide_margin=-0.07``);
+any of them also runs the default trial and reports its figures beside (``default_*``) and
+how many of the sample's outcomes the variant leaves as its.
 
 ``--smoke``: 8 grasps (one a class, unless GRASPS is given), from the first object of each
 class without DATASET, in seconds.
@@ -122,7 +124,7 @@ def stability(catalogue: Catalogue, sample: list[Grasp], held: list[int],
 
 def main(dataset: str | None = None, n: int = 200, reference: bool = False,
          smoke: bool = False, stable: bool = False, decide: bool = False,
-         lift_step: float | None = None) -> None:
+         lift_step: float | None = None, settings: dict[str, Any] | None = None) -> None:
     cat = Catalogue.load()
     sample = (dataset_sample(dataset, cat, n) if dataset
               else captured_sample(cat, n, objects=1 if smoke else 2))
@@ -133,12 +135,13 @@ def main(dataset: str | None = None, n: int = 200, reference: bool = False,
     for name in sorted({g[0] for g in sample}):
         object_model(cat, name)
     load = time.perf_counter() - t0
-    cfg = GraspTrialConfig(decide_in_lift=decide, lift_time_step=lift_step)
+    cfg = GraspTrialConfig(**{"decide_in_lift": decide, "lift_time_step": lift_step,
+                              **(settings or {})})
     fast = run(cat, sample, cfg)
     out: dict[str, Any] = {
         "benchmark": "physics_speed", "cores": os.cpu_count(),
         "sample": dataset or "captured", "grasps": len(sample), "decide_in_lift": decide,
-        "lift_time_step": lift_step,
+        "lift_time_step": lift_step, "settings": settings or {},
         "physics_trials_per_s_per_core": fast["trials_per_s_per_core"],
         "physics_trials_per_s_wall": fast["trials_per_s_wall"],
         "success_rate": fast["success_rate"], "per_class_success": fast["per_class_success"],
@@ -177,9 +180,30 @@ def main(dataset: str | None = None, n: int = 200, reference: bool = False,
     print(json.dumps(out))
 
 
+def trial_settings(argv: list[str]) -> dict[str, Any]:
+    """The ``--set KEY=VALUE`` pairs of ``argv`` (removed from it) as GraspTrialConfig
+    settings; an unknown key or a value that is not JSON exits 2 in one line."""
+    import dataclasses
+
+    names = {f.name for f in dataclasses.fields(GraspTrialConfig)}
+    settings: dict[str, Any] = {}
+    while "--set" in argv:
+        k = argv.index("--set")
+        key, _, value = (argv[k + 1] if k + 1 < len(argv) else "").partition("=")
+        del argv[k:k + 2]
+        try:
+            if key not in names:
+                raise ValueError(f"no GraspTrialConfig setting {key!r}")
+            settings[key] = json.loads(value)
+        except ValueError as exc:
+            sys.exit(f"error: --set {key}={value}: {exc}; give --set KEY=VALUE, VALUE in JSON")
+    return settings
+
+
 if __name__ == "__main__":
     argv = sys.argv[1:]
     step = None
+    chosen = trial_settings(argv)
     if "--lift-step" in argv:
         k = argv.index("--lift-step")
         step = float(argv[k + 1])
@@ -190,4 +214,4 @@ if __name__ == "__main__":
     main(args[0] if args and not args[0].isdigit() else None,
          sizes[0] if sizes else 8 if smoke else 200, reference="--reference" in argv,
          smoke=smoke, stable="--stability" in argv, decide="--decide" in argv,
-         lift_step=step)
+         lift_step=step, settings=chosen)

@@ -153,8 +153,11 @@ SMOKE: dict[str, Smoke] = {
         numbers=("wall_s", "second_run_s", "seconds_per_round_per_worker", "killed_after_s",
                  "resume_s", "grasp_success", "declutter_rate")),
     "physics_speed": Smoke(
-        lambda get: ["--stability", "--decide", "--lift-step", "0.005"],
+        lambda get: ["--stability", "--decide", "--lift-step", "0.005", "--set", "lift_time=1.2",
+                     "--set", "lift_acceleration=4", "--set", "decide_from=0.1", "--set",
+                     "decide_margin=-0.07"],
         keys=("benchmark", "cores", "sample", "grasps", "decide_in_lift", "lift_time_step",
+              "settings",
               "physics_trials_per_s_per_core", "physics_trials_per_s_wall", "success_rate",
               "per_class_success", "cpu_s", "wall_s", "model_load_s",
               "target_trials_per_s_per_core", "outcome_stability",

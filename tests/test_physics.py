@@ -313,6 +313,25 @@ def test_a_held_grasp_is_decided_in_the_lift_and_only_when_it_is_still(catalogue
         GraspTrialConfig(decide_from=1.5)
 
 
+def test_a_negative_margin_decides_below_min_lift_and_counts_the_lift_to_go(catalogue,
+                                                                          can_on_table):
+    from grasp_bench.simulation.trial import GraspTrialConfig, grasp_trial
+
+    pose, v = can_on_table
+    grasp = (catalogue, "can_01", pose, *_top_down(v))
+    looks, rose = [], []
+    for cfg in (GraspTrialConfig(decide_in_lift=True),
+                GraspTrialConfig(decide_in_lift=True, decide_from=0.1, decide_margin=-0.07)):
+        trace: list = []
+        result = grasp_trial(*grasp, cfg=cfg, trace=trace)
+        assert result.success and result.lift >= cfg.min_lift  # it adds the lift to go
+        looks.append([t["phase"] for t in trace].count("lifting"))
+        rose.append(max(t["object"][2] for t in trace) - trace[0]["object"][2])
+    assert looks[1] < looks[0] and rose[1] < 0.1 <= rose[0]  # decided at 3 cm, not 10.5 cm
+    with pytest.raises(ValueError, match="decide_margin"):
+        GraspTrialConfig(decide_margin=-0.095)
+
+
 def test_the_lift_and_hold_take_their_own_step(catalogue, can_on_table):
     from grasp_bench.simulation.trial import GraspTrialConfig, grasp_trial
 

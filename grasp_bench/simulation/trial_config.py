@@ -101,6 +101,8 @@ class GraspTrialConfig:
     #: (docs/PHYSICS_TRIAL.md#the-decision-in-the-lift).
     decide_in_lift: bool = False
     decide_from: float = 0.5
+    #: Negative, the lift decides below min_lift (not below 1 cm): sooner, and the measure
+    #: still counts the lift to go (docs/measurements/2026-12-25-speed.md).
     decide_margin: float = 0.005
     decide_window: float = 0.05
     decide_speed: float = 0.02
@@ -133,9 +135,10 @@ class GraspTrialConfig:
                 "> 0")
         require(min(self.hold_time, self.settle_time, self.lost_time, self.open_margin,
                     self.approach_clearance, self.table_tolerance, self.tip_snap,
-                    self.tip_depth, self.table_sink, self.shake_ramp,
-                    self.decide_margin) >= 0,
+                    self.tip_depth, self.table_sink, self.shake_ramp) >= 0,
                 "times, margins and tolerances must be >= 0")
+        require(self.min_lift + self.decide_margin >= 0.01,
+                "decide_margin must leave min_lift + decide_margin >= 0.01 m")
 
 
 #: The slow trial the fast defaults were measured against: the whole approach simulated
