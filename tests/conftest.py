@@ -68,7 +68,8 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     them while the other runs the rest, rather than both waiting for the lock. (Its
     ``loadgroup`` groups nothing under pytest 9: it renames ``item._nodeid``, which pytest 9
     no longer reads.)"""
-    items.sort(key=lambda item: "trained" not in getattr(item, "fixturenames", ()))
+    items.sort(key=lambda item: not any("trained" in name
+                                        for name in getattr(item, "fixturenames", ())))
 
 
 def _dataset(made) -> tuple[Path, dict]:
@@ -100,7 +101,7 @@ class _Runs(Mapping):
     """Each tiny baseline trained on `tiny` the first time a test asks for it, once a run
     (once_a_run), and predicted on its train split: ``runs[model]`` is its run record
     (checkpoint, predictions, accuracies). A model no test of the run asks for is not
-    trained (the default suite asks for graspcaps; -m heavy for the other two)."""
+    trained (the default suite asks for none: their learning is checked with -m heavy)."""
 
     def __init__(self, dataset: Path, tmp_path_factory: pytest.TempPathFactory, preset: str):
         self.dataset, self.factory, self.preset = dataset, tmp_path_factory, preset

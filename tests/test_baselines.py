@@ -41,8 +41,8 @@ def test_rotation_loss_treats_the_flipped_grasp_as_equal():
     assert (symmetric_rotation_loss(torch.roll(q, 1, 0), q) > 0).any()
 
 
-@pytest.mark.parametrize("model", ["graspcaps", *(pytest.param(m, marks=pytest.mark.heavy)
-                                                 for m in ("ablated", "graspcaps-pointwise"))])
+@pytest.mark.heavy  # three models trained on the full `tiny` preset: about 2 minutes
+@pytest.mark.parametrize("model", ["graspcaps", "ablated", "graspcaps-pointwise"])
 def test_tiny_training_learns_and_predicts(trained, tiny_dataset, model):
     r = trained[model]
     losses = r["stage1_loss"]
@@ -73,11 +73,14 @@ def test_tiny_training_learns_and_predicts(trained, tiny_dataset, model):
     assert Image.open(r["curves_png"]).size[0] > 500
 
 
-def test_checkpoint_reloads_and_refuses_another_dataset(trained, tiny_dataset, tmp_path):
+def test_checkpoint_reloads_and_refuses_another_dataset(briefly_trained, tiny_dataset,
+                                                        tmp_path):
     path, _ = tiny_dataset
-    ckpt = trained["graspcaps"]["checkpoint"]
-    again = run("graspcaps", "tiny", path, tmp_path, checkpoint=ckpt, split="train")
-    assert again["classification_accuracy"] == trained["graspcaps"]["classification_accuracy"]
+    first = briefly_trained["graspcaps"]
+    again = run("graspcaps", briefly_trained.preset, path, tmp_path,
+                checkpoint=first["checkpoint"], split="train")
+    assert again["classification_accuracy"] == first["classification_accuracy"]
+    ckpt = first["checkpoint"]
     arrays, attrs = read(path)
     arrays["clouds"]["points"][0, 0, 0] += 0.001  # another dataset version
     other = write(tmp_path / "other.h5", arrays, {k: v for k, v in attrs.items()
@@ -88,8 +91,7 @@ def test_checkpoint_reloads_and_refuses_another_dataset(trained, tiny_dataset, t
     assert meta["dataset_content_hash"] == attrs["content_hash"]
 
 
-def test_a_file_that_is_not_a_checkpoint_is_one_line(trained, briefly_trained, tiny_dataset,
-                                                      tmp_path):
+def test_a_file_that_is_not_a_checkpoint_is_one_line(briefly_trained, tiny_dataset, tmp_path):
     """Garbage, an empty file, a pickle of something else, a torch file without our metadata
     and a checkpoint whose network settings this version lacks: each refused in one line,
     exit 2, naming what the file is not."""
@@ -104,16 +106,16 @@ def test_a_file_that_is_not_a_checkpoint_is_one_line(trained, briefly_trained, t
     for name, data in cases.items():
         (tmp_path / name).write_bytes(data)
     torch.save({"weights": torch.zeros(3)}, tmp_path / "other.pt")
-    blob = torch.load(trained["graspcaps"]["checkpoint"], weights_only=True)
+    blob = torch.load(briefly_trained["graspcaps"]["checkpoint"], weights_only=True)
     blob["meta"]["net"]["wings"] = 2
     torch.save(blob, tmp_path / "future.pt")
     # Odd network settings, and a weight that is not a number: refused before predicting.
     for name, change in (("k0.pt", {"k": 0}), ("keight.pt", {"k": "eight"}),
                          ("heads.pt", {"head_hidden": [64]})):
-        odd = torch.load(trained["graspcaps"]["checkpoint"], weights_only=True)
+        odd = torch.load(briefly_trained["graspcaps"]["checkpoint"], weights_only=True)
         odd["meta"]["net"].update(change)
         torch.save(odd, tmp_path / name)
-    nan = torch.load(trained["graspcaps"]["checkpoint"], weights_only=True)
+    nan = torch.load(briefly_trained["graspcaps"]["checkpoint"], weights_only=True)
     first = next(k for k, v in nan["state_dict"].items() if v.is_floating_point())
     nan["state_dict"][first] = torch.full_like(nan["state_dict"][first], float("nan"))
     torch.save(nan, tmp_path / "nan.pt")

@@ -51,10 +51,11 @@ def _entry(score: dict, **kw) -> dict:
                       **kw)
 
 
-def test_an_entry_names_the_checkpoint_that_re_predicts_it_bit_for_bit(trained, tiny_dataset,
-                                                                       tmp_path, mirror):
+def test_an_entry_names_the_checkpoint_that_re_predicts_it_bit_for_bit(briefly_trained,
+                                                                       tiny_dataset, tmp_path,
+                                                                       mirror):
     path, _ = tiny_dataset
-    first = trained["graspcaps"]
+    first = briefly_trained["graspcaps"]
     ckpt = Path(first["checkpoint"])
     assert first["checkpoint_sha256"] == file_sha256(ckpt)
     score = Evaluator(path, "train").score(first["predictions"], physics=False)
@@ -70,7 +71,7 @@ def test_an_entry_names_the_checkpoint_that_re_predicts_it_bit_for_bit(trained, 
     (spec, published), = table["checkpoints"].items()
     assert published["sha256"] == entry["checkpoint_sha256"][0]
     assert published["model"] == "graspcaps" and published["regenerate"].startswith(
-        "grasp-bench baseline graspcaps --preset tiny")
+        "grasp-bench baseline graspcaps --preset brief")
     published["mirrors"] = [base]
     import tomli_w
 
@@ -80,7 +81,8 @@ def test_an_entry_names_the_checkpoint_that_re_predicts_it_bit_for_bit(trained, 
     assert got.suffix == ".pt" and file_sha256(got) == entry["checkpoint_sha256"][0]
 
     # Re-predicted from the downloaded checkpoint: the entry's predictions, to the byte.
-    again = run("graspcaps", "tiny", path, tmp_path / "again", checkpoint=got, split="train")
+    again = run("graspcaps", briefly_trained.preset, path, tmp_path / "again", checkpoint=got,
+                split="train")
     assert file_sha256(again["predictions"]) == entry["predictions_sha256"][0]
     assert again["checkpoint_sha256"] == entry["checkpoint_sha256"][0]
 
