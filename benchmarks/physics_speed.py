@@ -182,7 +182,8 @@ def main(dataset: str | None = None, n: int = 200, reference: bool = False,
 
 def trial_settings(argv: list[str]) -> dict[str, Any]:
     """The ``--set KEY=VALUE`` pairs of ``argv`` (removed from it) as GraspTrialConfig
-    settings; an unknown key or a value that is not JSON exits 2 in one line."""
+    settings; an unknown key, a value that is not JSON or settings the trial refuses exit 2
+    in one line."""
     import dataclasses
 
     names = {f.name for f in dataclasses.fields(GraspTrialConfig)}
@@ -196,7 +197,14 @@ def trial_settings(argv: list[str]) -> dict[str, Any]:
                 raise ValueError(f"no GraspTrialConfig setting {key!r}")
             settings[key] = json.loads(value)
         except ValueError as exc:
-            sys.exit(f"error: --set {key}={value}: {exc}; give --set KEY=VALUE, VALUE in JSON")
+            print(f"error: --set {key}={value}: {exc}; give --set KEY=VALUE, VALUE in JSON",
+                  file=sys.stderr)
+            sys.exit(2)
+    try:
+        GraspTrialConfig(**settings)
+    except (ValueError, TypeError) as exc:
+        print(f"error: --set: {exc}; give settings the trial takes", file=sys.stderr)
+        sys.exit(2)
     return settings
 
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Mapping
 from pathlib import Path
 
 import grasp_bench  # noqa: F401  (first: it pins numpy's loops before numpy is imported)
@@ -97,7 +96,7 @@ def clutter_tiny_dataset(catalogue, tmp_path_factory):
         catalogue, load_scene_generate_config("clutter-tiny"), out)))
 
 
-class _Runs(Mapping):
+class _Runs:
     """Each tiny baseline trained on `tiny` the first time a test asks for it, once a run
     (once_a_run), and predicted on its train split: ``runs[model]`` is its run record
     (checkpoint, predictions, accuracies). A model no test of the run asks for is not
@@ -116,14 +115,6 @@ class _Runs(Mapping):
                 lambda out: run(model, self.preset, self.dataset, out, split="train"))
         return self.made[model]
 
-    def __iter__(self):
-        return iter(MODELS_TRAINED)
-
-    def __len__(self) -> int:
-        return len(MODELS_TRAINED)
-
-
-MODELS_TRAINED = ("graspcaps", "ablated", "graspcaps-pointwise")
 
 
 @pytest.fixture(scope="session")
